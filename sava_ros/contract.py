@@ -28,7 +28,7 @@ NS_PER_S = 1_000_000_000
 
 def ns_from_s(t: float) -> int:
     """Float seconds -> integer nanoseconds, rounded to the nearest ns (not truncated)."""
-    return int(round(t * NS_PER_S))
+    return round(t * NS_PER_S)
 
 
 def s_from_ns(ns: int) -> float:

@@ -11,10 +11,10 @@ the held command).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 
-class ModelKind(str, Enum):
+class ModelKind(StrEnum):
     """Which occupant model the plant uses."""
 
     LUMPED = "lumped"  # TEST 1: quarter car + seat + lumped occupant mass m_a, Eqs. (1)-(3)

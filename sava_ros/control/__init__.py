@@ -1,0 +1,1 @@
+"""Controllers: pure objects, state in, two valve areas out."""

@@ -1,0 +1,103 @@
+"""The controller interface and the compiled-law base class every built-in controller uses."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from sava_ros.control import laws as L
+from sava_ros.errors import ControlError
+from sava_ros.models import sava as hyd
+from sava_ros.models.layout import ModelKind
+from sava_ros.models.params import PlantParams
+from sava_ros.sim.step import body_velocities, pack
+
+
+class Case(StrEnum):
+    """The paper's four configurations (§5.1): which SAVA is controlled; the other is held passive."""
+
+    PASSIVE = "passive"  # 1: passive suspension / passive seat
+    SEAT = "seat"  # 2: passive suspension / SAVA seat
+    SUSPENSION = "suspension"  # 3: SAVA suspension / passive seat
+    BOTH = "both"  # 4: SAVA suspension / SAVA seat
+
+    @property
+    def number(self) -> int:
+        return {Case.PASSIVE: 1, Case.SEAT: 2, Case.SUSPENSION: 3, Case.BOTH: 4}[self]
+
+    @property
+    def controlled(self) -> tuple[bool, bool]:
+        """(seat valve controlled, suspension valve controlled)."""
+        return (self in (Case.SEAT, Case.BOTH), self in (Case.SUSPENSION, Case.BOTH))
+
+
+def parse_case(value: Case | str | int) -> Case:
+    if isinstance(value, Case):
+        return value
+    by_number = {c.number: c for c in Case}
+    try:
+        return by_number[int(value)] if str(value).isdigit() else Case(str(value))
+    except (KeyError, ValueError) as err:
+        raise ControlError(f"unknown case {value!r}; use one of passive, seat, suspension, both "
+                           "(or 1-4 as in the paper)") from err
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """State in, two valve areas [m^2] (seat, suspension) out. Time is passed in, never read."""
+
+    name: str
+
+    def compute(self, t: float, x: np.ndarray) -> np.ndarray: ...
+
+    def reset(self) -> None: ...
+
+
+class LawController:
+    """A controller evaluated by a compiled law of :mod:`sava_ros.control.laws`.
+
+    ``gains`` is the packed vector; the offline simulator runs the same law in its compiled loop.
+    """
+
+    name = "law"
+    law = L.LAW_FIXED
+
+    def __init__(self, params: PlantParams, case: Case | str | int = Case.BOTH) -> None:
+        self.params = params
+        self.case = parse_case(case)
+        self._p = pack(params)
+        self._iso = params.model is ModelKind.ISO
+        self.gains = self._pack_gains(self._extra_gains())
+        self._vel = np.empty(3)
+
+    def _extra_gains(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def _pack_gains(self, extra: np.ndarray) -> np.ndarray:
+        lim = hyd.area_limits(self.params)
+        fixed = hyd.passive_areas(self.params)
+        c1, c2 = self.case.controlled
+        head = [self.law, float(c1), float(c2), fixed[0], fixed[1],
+                lim[0, 0], lim[0, 1], lim[1, 0], lim[1, 1]]
+        g = np.concatenate([np.array(head, dtype=float), np.asarray(extra, dtype=float)])
+        g.setflags(write=False)
+        return g
+
+    def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        out = np.empty(2)
+        body_velocities(x, self._p, self._iso, self._vel)
+        L.evaluate_law(x, self._vel, self.gains, out)
+        return out
+
+    def reset(self) -> None:
+        """Memoryless laws have nothing to reset."""
+
+
+class FixedValves(LawController):
+    """Both valves held at the passive opening: the passive design (case 1 whatever the case says)."""
+
+    name = "passive"
+    law = L.LAW_FIXED

@@ -1,0 +1,1 @@
+"""Equations of motion, SAVA hydraulics and parameters (pure numpy, no ROS)."""

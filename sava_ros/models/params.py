@@ -1,0 +1,273 @@
+"""Physical and numerical parameters: frozen dataclasses in SI units, defaults defined only here.
+
+Every field carries its unit, its source (paper table or 'assumed' with the reason, see
+``docs/model.md``) and its admissible range in ``metadata``; ``__post_init__`` validates the ranges and
+raises :class:`~sava_ros.errors.ParameterError` naming the field. The ROS nodes generate their parameters
+from these fields, so the defaults, units and ranges are never declared a second time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from enum import Enum, StrEnum
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from sava_ros.errors import ConfigFileError, ParameterError
+from sava_ros.models.layout import ModelKind
+
+
+def _f(default: Any, unit: str, doc: str, *, gt: float | None = None, ge: float | None = None,
+       le: float | None = None, lt: float | None = None, source: str = "paper") -> Any:
+    """A dataclass field with its unit, doc, source and range in ``metadata``."""
+    meta = {"unit": unit, "doc": doc, "source": source, "gt": gt, "ge": ge, "le": le, "lt": lt}
+    return field(default=default, metadata=meta)
+
+
+_RANGE_CHECKS = (
+    ("gt", lambda v, b: v > b, ">"),
+    ("ge", lambda v, b: v >= b, ">="),
+    ("lt", lambda v, b: v < b, "<"),
+    ("le", lambda v, b: v <= b, "<="),
+)
+
+
+def _check_range(name: str, value: float, meta: Any) -> None:
+    if not math.isfinite(value):
+        raise ParameterError(name, f"must be a finite number [{meta['unit']}], got {value!r}")
+    for key, ok, word in _RANGE_CHECKS:
+        bound = meta.get(key)
+        if bound is not None and not ok(value, bound):
+            raise ParameterError(name, f"must be {word} {bound} {meta['unit']}, got {value!r}")
+
+
+class _Validated:
+    """Range checks from field metadata; subclasses add cross-field checks in ``_check``."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            if dataclasses.is_dataclass(value) or isinstance(value, Enum | str | bool):
+                continue
+            m = f.metadata
+            if not m:
+                continue
+            if isinstance(value, int | float):
+                _check_range(f"{type(self).__name__}.{f.name}", float(value), m)
+        self._check()
+
+    def _check(self) -> None:
+        pass
+
+
+@dataclass(frozen=True)
+class VehicleParams(_Validated):
+    """Quarter car (paper §3, Eqs. 2-3). The chassis has no damper other than its SAVA."""
+
+    m_s: float = _f(270.0, "kg", "sprung mass", gt=0)
+    m_u: float = _f(60.0, "kg", "unsprung mass", gt=0)
+    k_s: float = _f(25_000.0, "N/m", "suspension spring stiffness", gt=0)
+    k_u: float = _f(300_000.0, "N/m", "tyre stiffness", gt=0)
+
+
+@dataclass(frozen=True)
+class SeatParams(_Validated):
+    """Seat cushion (locally linear, paper §3) and the lumped occupant of TEST 1 (Eq. 1)."""
+
+    k_a: float = _f(23_424.8, "N/m", "seat cushion stiffness", gt=0)
+    c_a: float = _f(350.0, "N s/m", "seat cushion damping", ge=0)
+    m_a: float = _f(54.5, "kg", "occupant/seat mass on the cushion (70 % of the rider), TEST 1", gt=0)
+
+
+@dataclass(frozen=True)
+class HumanParams(_Validated):
+    """ISO 5982 two-mass seated human of TEST 2 (Eqs. 13-14), values as printed in §5.2."""
+
+    m_h: float = _f(7.0, "kg", "upper body mass", gt=0)
+    k_h: float = _f(24_000.0, "N/m", "upper body stiffness", gt=0)
+    c_h: float = _f(190.0, "N s/m", "upper body damping", ge=0)
+    m_b: float = _f(47.0, "kg", "lower body mass", gt=0)
+    k_b: float = _f(68_000.0, "N/m", "lower body stiffness", gt=0)
+    c_b: float = _f(1_540.0, "N s/m", "lower body damping", ge=0)
+
+    def _check(self) -> None:
+        if self.c_h + self.c_b <= 0:
+            raise ParameterError("HumanParams.c_h",
+                                 "c_h + c_b must be > 0 (the seat node is massless, Eq. 15)")
+
+
+@dataclass(frozen=True)
+class FluidParams(_Validated):
+    """Hydraulic fluid: the paper omits both values (see docs/model.md for the reasons)."""
+
+    beta: float = _f(1.0e9, "Pa", "effective bulk modulus of the oil with entrained air", gt=0,
+                     source="assumed")
+    rho: float = _f(870.0, "kg/m^3", "oil density (ISO VG 32 mineral oil at 40 C)", gt=0, source="assumed")
+
+
+@dataclass(frozen=True)
+class SavaParams(_Validated):
+    """One hydraulic SAVA (Table 1 and Eq. 4). The subscripts 1/2 of the paper are seat/suspension."""
+
+    A_p: float = _f(6.95e-4, "m^2", "effective piston area", gt=0)
+    stroke: float = _f(0.0381, "m", "total stroke (rattle space), centred on the static position", gt=0)
+    C_d: float = _f(0.842, "-", "orifice discharge coefficient", gt=0, le=1.0)
+    A_vmax: float = _f(0.9048e-5, "m^2", "maximum valve opening", gt=0)
+    A_vmin_ratio: float = _f(0.1, "-", "minimum valve opening as a fraction of A_vmax (leakage, "
+                             "smallest controllable opening)", gt=0, lt=1.0, source="assumed")
+    V1: float = _f(2.0e-5, "m^3", "chamber 1 volume at mid stroke incl. dead volume", gt=0, source="assumed")
+    V2: float = _f(2.0e-5, "m^3", "chamber 2 volume at mid stroke incl. dead volume", gt=0, source="assumed")
+    target_damping_ratio: float = _f(0.22, "-", "damping ratio the valve held at its passive opening gives "
+                                     "(paper §5.1)", gt=0, lt=2.0)
+    end_stop_stiffness: float = _f(0.0, "N/m", "stiffness of the end stops beyond +-stroke/2 (0 = no end "
+                                   "stops, as in the paper; violations are reported)", ge=0, source="assumed")
+
+    @property
+    def A_vmin(self) -> float:
+        """Minimum valve opening [m^2] (the paper omits it)."""
+        return self.A_vmin_ratio * self.A_vmax
+
+
+SEAT_SAVA = SavaParams()
+SUSPENSION_SAVA = SavaParams(A_p=1.2e-3, stroke=0.0762, C_d=0.842, A_vmax=1.8096e-5, V1=7.0e-5, V2=7.0e-5)
+
+
+class OrificeLaw(StrEnum):
+    """Flow law of the valve. ``turbulent`` is Eq. (4); ``laminar`` (flow proportional to dP) turns the
+    SAVA into a linear Maxwell element and exists for oracle tests against the linear model."""
+
+    TURBULENT = "turbulent"
+    LAMINAR = "laminar"
+
+
+@dataclass(frozen=True)
+class IntegrationParams(_Validated):
+    """How the plant is stepped: valve areas are held over each control period (zero-order hold)."""
+
+    control_rate_hz: float = _f(1000.0, "Hz", "control (valve update) rate", gt=0, le=100_000.0)
+    substeps: int = _f(10, "-", "integration steps per control period", ge=1, le=10_000)
+    valve_lag_s: float = _f(0.0, "s", "first-order valve time constant (0 = ideal valve, as in the paper)",
+                            ge=0, source="assumed")
+    linearisation_velocity: float = _f(0.1, "m/s", "relative velocity amplitude of the equivalent "
+                                       "linearisation that sets the passive opening", gt=0, source="assumed")
+    orifice_law: OrificeLaw = field(default=OrificeLaw.TURBULENT, metadata={
+        "unit": "-", "doc": "turbulent (Eq. 4) or laminar (linear oracle)", "source": "paper",
+        "choices": [e.value for e in OrificeLaw]})
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def h(self) -> float:
+        """Internal step [s]."""
+        return self.dt / self.substeps
+
+
+@dataclass(frozen=True)
+class PlantParams(_Validated):
+    """Everything the plant needs: which model, the bodies, the two SAVAs, the fluid, the stepping."""
+
+    model: ModelKind = field(default=ModelKind.LUMPED, metadata={
+        "unit": "-", "doc": "lumped (TEST 1) or iso (TEST 2)", "source": "paper",
+        "choices": [e.value for e in ModelKind]})
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    seat: SeatParams = field(default_factory=SeatParams)
+    human: HumanParams = field(default_factory=HumanParams)
+    sava_seat: SavaParams = field(default_factory=lambda: SEAT_SAVA)
+    sava_suspension: SavaParams = field(default_factory=lambda: SUSPENSION_SAVA)
+    fluid: FluidParams = field(default_factory=FluidParams)
+    integration: IntegrationParams = field(default_factory=IntegrationParams)
+
+    def _check(self) -> None:
+        object.__setattr__(self, "model", ModelKind(self.model))
+        if not isinstance(self.integration.orifice_law, OrificeLaw):
+            object.__setattr__(self.integration, "orifice_law", OrificeLaw(self.integration.orifice_law))
+
+    @classmethod
+    def default(cls, model: ModelKind | str = ModelKind.LUMPED) -> PlantParams:
+        return cls(model=ModelKind(model))
+
+    def replace(self, **changes: Any) -> PlantParams:
+        """A copy with top-level fields replaced (nested: pass a new sub-dataclass)."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def savas(self) -> tuple[SavaParams, SavaParams]:
+        return (self.sava_seat, self.sava_suspension)
+
+
+T = TypeVar("T")
+
+
+def to_dict(obj: Any) -> dict[str, Any]:
+    """Nested plain dict (enums as their values), the YAML form of a parameter dataclass."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            out[f.name] = to_dict(value)
+        elif isinstance(value, Enum):
+            out[f.name] = value.value
+        else:
+            out[f.name] = value
+    return out
+
+
+def from_dict(cls: type[T], data: dict[str, Any], *, path: str = "") -> T:
+    """Build ``cls`` from a nested dict; unknown keys and wrong types are errors naming the key."""
+    if not isinstance(data, dict):
+        raise ConfigFileError(f"{path or cls.__name__}: expected a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigFileError(
+            f"unknown parameter {'.'.join(filter(None, [path, unknown[0]]))!r}; "
+            f"valid keys here: {', '.join(sorted(fields))}")
+    kwargs: dict[str, Any] = {}
+    defaults = cls()  # type: ignore[call-arg]
+    for name, value in data.items():
+        key = ".".join(filter(None, [path, name]))
+        current = getattr(defaults, name)
+        if dataclasses.is_dataclass(current):
+            kwargs[name] = from_dict(type(current), value, path=key)
+        elif isinstance(current, Enum):
+            try:
+                kwargs[name] = type(current)(value)
+            except ValueError as err:
+                choices = ", ".join(e.value for e in type(current))
+                raise ParameterError(key, f"must be one of {choices}, got {value!r}") from err
+        elif isinstance(current, bool) or not isinstance(value, int | float) or isinstance(value, bool):
+            raise ParameterError(key, f"must be a number, got {value!r}")
+        elif isinstance(current, int) and not isinstance(current, bool):
+            if float(value) != int(value):
+                raise ParameterError(key, f"must be an integer, got {value!r}")
+            kwargs[name] = int(value)
+        else:
+            kwargs[name] = float(value)
+    return cls(**kwargs)
+
+
+def load_params(path: str | Path) -> PlantParams:
+    """Read a YAML parameter file (any subset of the fields of :class:`PlantParams`)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError as err:
+        raise ConfigFileError(f"parameter file {p} not found; pass an existing YAML file") from err
+    except OSError as err:
+        raise ConfigFileError(f"cannot read parameter file {p}: {err.strerror}") from err
+    try:
+        data = yaml.safe_load(text) or {}
+    except yaml.YAMLError as err:
+        raise ConfigFileError(f"parameter file {p} is not valid YAML: {err}") from err
+    return from_dict(PlantParams, data)
+
+
+def save_params(params: PlantParams, path: str | Path) -> None:
+    Path(path).write_text(yaml.safe_dump(to_dict(params), sort_keys=False))

@@ -1,0 +1,1 @@
+"""Stepping and simulation: one stepping function, a loop, and a result object."""

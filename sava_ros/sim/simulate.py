@@ -1,0 +1,118 @@
+"""The offline simulation loop: road samples in, controller in the loop, a :class:`SimResult` out.
+
+A controller whose law is compiled (every built-in one) runs inside the compiled loop; any other object
+with ``compute(t, x)`` runs in a Python loop over the same stepping kernel. Both give the same numbers.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+from numba import njit
+
+from sava_ros.control import laws as L
+from sava_ros.control.base import Controller, FixedValves
+from sava_ros.errors import SimulationError
+from sava_ros.models.layout import ModelKind
+from sava_ros.models.params import PlantParams
+from sava_ros.sim import kernels as K
+from sava_ros.sim.result import SimResult
+from sava_ros.sim.step import advance, body_velocities, initial_state, pack
+
+#: Control periods per compiled chunk (one progress-bar tick).
+CHUNK = 1000
+
+
+class RoadLike(Protocol):
+    name: str
+
+    def displacement(self, t: Any) -> np.ndarray: ...
+
+    def velocity(self, t: Any) -> np.ndarray: ...
+
+
+@njit(cache=True)
+def _run_compiled(x: np.ndarray, road: np.ndarray, p: np.ndarray, g: np.ndarray, iso: bool,
+                  k0: int, k1: int, xs: np.ndarray, cmds: np.ndarray) -> bool:
+    """Periods k0..k1-1 in place; returns False as soon as the state turns non-finite."""
+    vel = np.empty(3)
+    out = np.empty(2)
+    n = x.shape[0]
+    for k in range(k0, k1):
+        for i in range(n):
+            xs[k, i] = x[i]
+        body_velocities(x, p, iso, vel)
+        L.evaluate_law(x, vel, g, out)
+        cmds[k, 0] = out[0]
+        cmds[k, 1] = out[1]
+        if iso:
+            K.advance_iso(x, out[0], out[1], road[k, 0], road[k, 1], p)
+        else:
+            K.advance_lumped(x, out[0], out[1], road[k, 0], road[k, 1], p)
+        for i in range(n):
+            if not np.isfinite(x[i]):
+                return False
+    return True
+
+
+def road_samples(road: RoadLike, t: np.ndarray) -> np.ndarray:
+    """(N, 2) array of (x_d, x'_d) at the control instants."""
+    return np.column_stack([np.asarray(road.displacement(t), dtype=float),
+                            np.asarray(road.velocity(t), dtype=float)])
+
+
+def simulate(params: PlantParams, road: RoadLike, controller: Controller | None = None, *,
+             duration: float, x0: np.ndarray | None = None, progress: bool = False,
+             meta: dict[str, Any] | None = None) -> SimResult:
+    """Simulate ``duration`` seconds; the controller (default: valves fixed passive) runs each period."""
+    if not duration > 0:
+        raise SimulationError(f"duration must be > 0 s, got {duration!r}")
+    it = params.integration
+    n = round(duration * it.control_rate_hz)
+    t = np.arange(n) * it.dt
+    rs = np.ascontiguousarray(road_samples(road, t))
+    if not np.all(np.isfinite(rs)):
+        raise SimulationError(f"road {road.name!r} gave non-finite samples")
+    controller = controller if controller is not None else FixedValves(params)
+    x = initial_state(params) if x0 is None else np.array(x0, dtype=float)
+    xs = np.empty((n, x.size))
+    cmds = np.empty((n, 2))
+    bar = _progress(n, progress)
+    gains = getattr(controller, "gains", None)
+    if gains is not None and getattr(controller, "params", None) == params:
+        p = pack(params)
+        iso = params.model is ModelKind.ISO
+        for k0 in range(0, n, CHUNK):
+            k1 = min(n, k0 + CHUNK)
+            if not _run_compiled(x, rs, p, gains, iso, k0, k1, xs, cmds):
+                raise SimulationError(f"the state became non-finite near t = {k1 * it.dt:.3f} s")
+            bar.update(k1 - k0)
+    else:
+        for k in range(n):
+            xs[k] = x
+            cmds[k] = controller.compute(float(t[k]), x)
+            x = advance(x, cmds[k], (rs[k, 0], rs[k, 1]), params)
+            if k % CHUNK == 0:
+                bar.update(min(CHUNK, n - k))
+    bar.close()
+    info = {"road": road.name, "controller": getattr(controller, "name", type(controller).__name__),
+            "case": str(getattr(getattr(controller, "case", None), "value", "")), "duration": duration}
+    info.update(meta or {})
+    return SimResult(params=params, t=t, x=xs, cmd=cmds, road=rs, meta=info)
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    if not enabled:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="step", desc="simulate", leave=False)

@@ -1,0 +1,110 @@
+"""Small nodes the ROS tests start as processes: ``python helper_node.py MODE --ros-args ...``.
+
+They exercise the runtime layer exactly as a real node module does (``run_node`` + dataclass parameters +
+contract topics) without depending on the physics core.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import json
+import sys
+from dataclasses import dataclass, field
+
+import rclpy
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+from sensor_msgs.msg import JointState
+
+from sava_ros.contract import STATE
+from sava_ros.errors import ParameterError, SavaError
+from sava_ros.nodes.runtime import (
+    declare_dataclass_parameters,
+    joint_arrays,
+    joint_state,
+    qos_profile,
+    read_dataclass_parameters,
+    run_node,
+)
+
+
+class Mode(enum.Enum):
+    LUMPED = "lumped"
+    ISO = "iso"
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    m_s: float = field(default=300.0, metadata={"unit": "kg", "min": 0.0, "doc": "sprung mass"})
+    k_t: float = field(default=2.0e5, metadata={"unit": "N/m", "min": 0.0})
+
+    def __post_init__(self) -> None:
+        if self.m_s <= 0.0:
+            raise ParameterError("m_s", f"must be > 0 kg, got {self.m_s}")
+
+
+@dataclass(frozen=True)
+class DemoParams:
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    kind: Mode = Mode.LUMPED
+    label: str = "run"
+    steps: int = field(default=10, metadata={"min": 1, "max": 1000})
+    gains: tuple[float, ...] = (1.0, 2.0)
+    verbose: bool = False
+
+
+class ParamsNode(Node):
+    """Declares DemoParams, prints what it read as one JSON line, then ends the process cleanly."""
+
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__("params_node")
+        declare_dataclass_parameters(self, DemoParams)
+        params = read_dataclass_parameters(self, DemoParams)
+        print("PARAMS " + json.dumps(dataclasses.asdict(params), default=lambda v: v.value), flush=True)
+        self.create_timer(0.0, rclpy.try_shutdown)
+
+
+class TalkerNode(Node):
+    """Publishes a JointState on the state topic every 50 ms, with a counter in position[0]."""
+
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__("talker")
+        self.pub = self.create_publisher(JointState, STATE.name, qos_profile(STATE.qos))
+        self.n = 0
+        self.create_timer(0.05, self.tick)
+
+    def tick(self) -> None:
+        self.n += 1
+        self.pub.publish(joint_state(["a", "b"], [float(self.n), 0.5], [], [], stamp_ns=self.n))
+
+
+class ListenerNode(Node):
+    """Prints one ``HEARD`` line per JointState received on the state topic."""
+
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__("listener")
+        self.create_subscription(JointState, STATE.name, self.on_msg, qos_profile(STATE.qos))
+
+    def on_msg(self, msg: JointState) -> None:
+        names, pos, _vel, _eff, stamp = joint_arrays(msg)
+        print(f"HEARD {','.join(names)} {pos[0]:g} {stamp}", flush=True)
+
+
+class FailingNode(Node):
+    """Raises a SavaError from a timer callback: run_node must end it with one line and code 2."""
+
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__("failing")
+        self.create_timer(0.05, self.tick)
+
+    def tick(self) -> None:
+        raise SavaError("valve driver lost its serial port; reconnect it and restart")
+
+
+MODES = {"params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode}
+
+if __name__ == "__main__":
+    mode, *rest = remove_ros_args(sys.argv)[1:]
+    executor = rest[0] if rest else "single"
+    sys.exit(run_node(MODES[mode], sys.argv, executor=executor))

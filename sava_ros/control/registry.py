@@ -6,13 +6,19 @@ from collections.abc import Callable
 from typing import Any
 
 from sava_ros.control.base import Case, Controller, FixedValves, parse_case
+from sava_ros.control.baselines import ClippedSkyhook, OnOffGroundhook, OnOffSkyhook
+from sava_ros.control.lyapunov import LyapunovBistate
 from sava_ros.errors import ControlError
 from sava_ros.models.params import PlantParams
 
 ControllerFactory = Callable[..., Controller]
 
 CONTROLLERS: dict[str, ControllerFactory] = {
+    "lyapunov": LyapunovBistate,
     "passive": FixedValves,
+    "skyhook": OnOffSkyhook,
+    "groundhook": OnOffGroundhook,
+    "skyhook-continuous": ClippedSkyhook,
 }
 
 

@@ -117,8 +117,9 @@ class SavaParams(_Validated):
     stroke: float = _f(0.0381, "m", "total stroke (rattle space), centred on the static position", gt=0)
     C_d: float = _f(0.842, "-", "orifice discharge coefficient", gt=0, le=1.0)
     A_vmax: float = _f(0.9048e-5, "m^2", "maximum valve opening", gt=0)
-    A_vmin_ratio: float = _f(0.1, "-", "minimum valve opening as a fraction of A_vmax (leakage, "
-                             "smallest controllable opening)", gt=0, lt=1.0, source="assumed")
+    A_vmin_ratio: float = _f(1.0 / 3.0, "-", "minimum valve opening as a fraction of A_vmax: 1/3 gives "
+                             "the hard/soft force ratio of 9 of commercial semi-active dampers",
+                             gt=0, lt=1.0, source="assumed")
     V1: float = _f(2.0e-5, "m^3", "chamber 1 volume at mid stroke incl. dead volume", gt=0, source="assumed")
     V2: float = _f(2.0e-5, "m^3", "chamber 2 volume at mid stroke incl. dead volume", gt=0, source="assumed")
     target_damping_ratio: float = _f(0.22, "-", "damping ratio the valve held at its passive opening gives "

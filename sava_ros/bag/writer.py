@@ -114,8 +114,12 @@ class McapFileWriter:
         elif self._chunk_start is None:
             self._chunk_start = log_time
         elif self._chunk_interval_ns is not None and log_time - self._chunk_start >= self._chunk_interval_ns:
-            self._mcap.flush()
-            self._chunk_start = None
+            self.flush()
+
+    def flush(self) -> None:
+        """End the current chunk (if it holds messages) and write it out."""
+        self._mcap.flush()
+        self._chunk_start = None
 
     def stats(self) -> FileStats:
         start = self.start_ns or 0
@@ -276,6 +280,16 @@ class BagWriter:
             TopicStats(t.name, t.type, t.qos_text, t.schema.type_hash, t.count) for t in self._topics.values()
         ]
         return bag_metadata(files=files, topics=topics, custom_data=self._custom_data, ros_distro=ROS_DISTRO)
+
+    def flush(self) -> None:
+        """Finish the chunk being filled and hand it to the OS, so it survives a crash of this process.
+
+        Not an fsync: the data is safe from a killed process, not from a power cut. Each flush ends a
+        chunk, so flushing much more often than ``chunk_interval_s`` costs compression ratio.
+        """
+        with self._lock:
+            self._check_open()
+            self._guarded(self._file.flush)
 
     def close(self) -> None:
         """Finish the last file (summary, index, metadata record) and write metadata.yaml; idempotent."""

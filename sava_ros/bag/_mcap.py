@@ -153,9 +153,7 @@ def parse_channel(body: bytes | memoryview) -> ChannelRecord:
 
 def parse_message(body: bytes | memoryview) -> MessageRecord:
     c = _Cursor(body)
-    return MessageRecord(
-        channel_id=c.u16(), sequence=c.u32(), log_time=c.u64(), publish_time=c.u64(), data=c.rest()
-    )
+    return MessageRecord(channel_id=c.u16(), sequence=c.u32(), log_time=c.u64(), publish_time=c.u64(), data=c.rest())
 
 
 def parse_metadata(body: bytes | memoryview) -> tuple[str, dict[str, str]]:
@@ -229,25 +227,19 @@ class Scanner:
                 self._problem("truncated", offset, "file ends without a footer (the writer did not close it)")
                 return
             if offset + 9 > size:
-                self._problem(
-                    "truncated", offset, f"file ends inside a record header ({size - offset} bytes)"
-                )
+                self._problem("truncated", offset, f"file ends inside a record header ({size - offset} bytes)")
                 return
             f.seek(offset)
             opcode, length = struct.unpack("<BQ", f.read(9))
             if opcode not in _KNOWN_OPS and opcode < 0x80:
-                self._problem(
-                    "corrupt", offset, f"invalid record opcode {opcode:#04x} (not a record boundary)"
-                )
+                self._problem("corrupt", offset, f"invalid record opcode {opcode:#04x} (not a record boundary)")
                 return
             end = offset + 9 + length
             if length > RECORD_LIMIT:
                 self._problem("corrupt", offset, f"record length {length} exceeds the {RECORD_LIMIT} limit")
                 return
             if end > size:
-                self._problem(
-                    "truncated", offset, f"record of {length} bytes cut off after {size - offset - 9} bytes"
-                )
+                self._problem("truncated", offset, f"record of {length} bytes cut off after {size - offset - 9} bytes")
                 return
             if opcode == OP_FOOTER:
                 f.seek(end)

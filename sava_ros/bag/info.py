@@ -125,8 +125,7 @@ def format_info(result: BagInfo) -> str:
         f"Messages:          {result.message_count}",
     ]
     topic_lines = [
-        f"Topic: {t.name} | Type: {t.type} | Count: {t.message_count} | "
-        f"Serialization Format: {t.serialization_format}"
+        f"Topic: {t.name} | Type: {t.type} | Count: {t.message_count} | Serialization Format: {t.serialization_format}"
         for t in result.topics
     ]
     lines.append("Topic information: " + f"\n{pad}".join(topic_lines))

@@ -173,13 +173,9 @@ def read_metadata_file(bag_dir: Path) -> dict[str, Any]:
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     except FileNotFoundError as err:
-        raise BagNotFoundError(
-            f"{path} does not exist; run `sava bag repair {bag_dir}` to rebuild it"
-        ) from err
+        raise BagNotFoundError(f"{path} does not exist; run `sava bag repair {bag_dir}` to rebuild it") from err
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
-        raise BagCorruptError(
-            f"{path} is not readable YAML ({err}); run `sava bag repair {bag_dir}`"
-        ) from err
+        raise BagCorruptError(f"{path} is not readable YAML ({err}); run `sava bag repair {bag_dir}`") from err
     meta = doc.get(ROOT_KEY) if isinstance(doc, dict) else None
     if not isinstance(meta, dict):
         raise BagCorruptError(f"{path} has no '{ROOT_KEY}' mapping; run `sava bag repair {bag_dir}`")

@@ -71,9 +71,7 @@ def split_type(type_name: str) -> tuple[str, str]:
     """``"pkg/msg/Type"`` or ``"pkg/Type"`` -> ``("pkg", "Type")``."""
     match = _TYPENAME.match(type_name)
     if match is None:
-        raise BagSchemaError(
-            f"message type {type_name!r} is not of the form 'pkg/msg/Type'; use the full ROS 2 name"
-        )
+        raise BagSchemaError(f"message type {type_name!r} is not of the form 'pkg/msg/Type'; use the full ROS 2 name")
     return match.group(1), match.group(2)
 
 
@@ -104,11 +102,6 @@ def full_text(root_type: str, read_msg: Callable[[str, str], str]) -> str:
         return text
 
     return append(root_type, _MAX_DEPTH)
-
-
-def definition_names(text: str) -> list[str]:
-    """Type names a full text contains: the root first (unnamed, returned as ``""``) then each ``MSG:``."""
-    return ["", *re.findall(r"^MSG: (\S+)$", text, flags=re.MULTILINE)]
 
 
 # --- installed definitions -------------------------------------------------------------------------

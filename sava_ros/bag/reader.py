@@ -143,14 +143,10 @@ class Bag:
                 listed = [path / rel for rel in self.metadata["relative_file_paths"]]
                 for f in listed:
                     if not f.is_file():
-                        self.problems_on_open.append(
-                            BagProblem("missing", f.name, -1, "listed but not found")
-                        )
+                        self.problems_on_open.append(BagProblem("missing", f.name, -1, "listed but not found"))
                 return [f for f in listed if f.is_file()]
         if not mcaps:
-            raise NotABagError(
-                f"{path} holds neither {METADATA_FILE} nor .mcap files; it is not a rosbag2 bag"
-            )
+            raise NotABagError(f"{path} holds neither {METADATA_FILE} nor .mcap files; it is not a rosbag2 bag")
         if self.metadata is None and not self.problems_on_open:
             self.problems_on_open.append(
                 BagProblem("truncated", METADATA_FILE, -1, "missing (the recording was not closed)")
@@ -203,9 +199,7 @@ class Bag:
         if strict and self.problems:
             raise problems_error(self.path, self.problems, messages_read=count)
 
-    def decoded(
-        self, topics: Iterable[str] | None = None, *, strict: bool = True
-    ) -> Iterator[tuple[BagMessage, Any]]:
+    def decoded(self, topics: Iterable[str] | None = None, *, strict: bool = True) -> Iterator[tuple[BagMessage, Any]]:
         """Like :meth:`messages`, each paired with the decoded message object (mcap_ros2 dynamic type)."""
         for message in self.messages(topics, strict=strict):
             yield message, self.decode(message)
@@ -216,22 +210,16 @@ class Bag:
         if decoder is None:
             schema = self._schemas.get(message.type)
             if schema is None:
-                raise BagSchemaError(
-                    f"bag {self.path} has no schema for {message.type!r}; it cannot be decoded"
-                )
+                raise BagSchemaError(f"bag {self.path} has no schema for {message.type!r}; it cannot be decoded")
             try:
                 decoder = self._factory.decoder_for(
                     SERIALIZATION_FORMAT,
                     McapSchema(id=schema.id, name=schema.name, encoding=schema.encoding, data=schema.data),
                 )
             except Exception as err:  # the vendored msg parser raises assorted errors on bad text
-                raise BagSchemaError(
-                    f"schema of {message.type} in {self.path} does not parse: {err}"
-                ) from err
+                raise BagSchemaError(f"schema of {message.type} in {self.path} does not parse: {err}") from err
             if decoder is None:
-                raise BagSchemaError(
-                    f"{message.type} uses schema encoding {schema.encoding!r}; only ros2msg decodes"
-                )
+                raise BagSchemaError(f"{message.type} uses schema encoding {schema.encoding!r}; only ros2msg decodes")
             self._decoders[message.type] = decoder
         try:
             return decoder(message.data)
@@ -253,9 +241,7 @@ class Bag:
                     name=t["topic_metadata"]["name"],
                     type=t["topic_metadata"]["type"],
                     message_count=int(t["message_count"]),
-                    serialization_format=t["topic_metadata"].get(
-                        "serialization_format", SERIALIZATION_FORMAT
-                    ),
+                    serialization_format=t["topic_metadata"].get("serialization_format", SERIALIZATION_FORMAT),
                     type_hash=t["topic_metadata"].get("type_description_hash", ""),
                     offered_qos_profiles=_qos_text(t["topic_metadata"].get("offered_qos_profiles", "")),
                 )

@@ -173,9 +173,7 @@ def _metadata(files: list[FileStats], topics: dict[str, _TopicAcc]) -> dict[str,
     )
 
 
-def repair(
-    path: str | Path, *, keep_original: bool = True, chunk_size: int = DEFAULT_CHUNK_SIZE
-) -> RepairReport:
+def repair(path: str | Path, *, keep_original: bool = True, chunk_size: int = DEFAULT_CHUNK_SIZE) -> RepairReport:
     """Repair the bag at ``path`` (a bag directory, or a single ``.mcap`` file) in place.
 
     Files are listed from metadata.yaml if it is readable, else by their ``_N`` suffix. A sound bag is

@@ -67,9 +67,7 @@ class McapFileWriter:
     Shared by :class:`BagWriter` and ``repair`` so both write the same layout.
     """
 
-    def __init__(
-        self, path: Path, *, compression: Compression, chunk_size: int, chunk_interval_ns: int | None
-    ) -> None:
+    def __init__(self, path: Path, *, compression: Compression, chunk_size: int, chunk_interval_ns: int | None) -> None:
         self.path = path
         try:
             self._sink = FileSink(path)
@@ -95,15 +93,11 @@ class McapFileWriter:
         if schema_id is None:
             schema_id = self._mcap.register_schema(spec.schema_name, spec.schema_encoding, spec.schema_data)
             self._schemas[spec.schema_name] = schema_id
-        channel_id = self._mcap.register_channel(
-            spec.topic, spec.message_encoding, schema_id, dict(spec.metadata)
-        )
+        channel_id = self._mcap.register_channel(spec.topic, spec.message_encoding, schema_id, dict(spec.metadata))
         self.channels[spec.topic] = channel_id
         return channel_id
 
-    def write(
-        self, channel_id: int, data: bytes | bytearray | memoryview, log_time: int, publish_time: int
-    ) -> None:
+    def write(self, channel_id: int, data: bytes | bytearray | memoryview, log_time: int, publish_time: int) -> None:
         before = self._sink.tell()
         self._mcap.add_message(channel_id, log_time, data, publish_time, 0)
         self.message_count += 1
@@ -244,9 +238,7 @@ class BagWriter:
             self._check_open()
             entry = self._topics.get(topic)
             if entry is None:
-                raise BagWriteError(
-                    f"topic {topic} was not added; call add_topic({topic!r}, type, qos) first"
-                )
+                raise BagWriteError(f"topic {topic} was not added; call add_topic({topic!r}, type, qos) first")
             for field, value in (("log_time_ns", log_time_ns), ("publish_time_ns", publish_time_ns)):
                 if not isinstance(value, int) or not 0 <= value < 2**64:
                     raise BagWriteError(f"{field}={value!r} is not a non-negative integer nanosecond time")
@@ -261,11 +253,7 @@ class BagWriter:
         if f.message_count == 0:
             return False
         by_size = self._split_size is not None and f.size >= self._split_size
-        by_time = (
-            self._split_ns is not None
-            and f.start_ns is not None
-            and log_time_ns - f.start_ns > self._split_ns
-        )
+        by_time = self._split_ns is not None and f.start_ns is not None and log_time_ns - f.start_ns > self._split_ns
         return by_size or by_time
 
     def _split(self) -> None:
@@ -276,9 +264,7 @@ class BagWriter:
             self._file.add_channel(topic.channel())
 
     def _metadata(self, files: list[FileStats]) -> dict[str, object]:
-        topics = [
-            TopicStats(t.name, t.type, t.qos_text, t.schema.type_hash, t.count) for t in self._topics.values()
-        ]
+        topics = [TopicStats(t.name, t.type, t.qos_text, t.schema.type_hash, t.count) for t in self._topics.values()]
         return bag_metadata(files=files, topics=topics, custom_data=self._custom_data, ros_distro=ROS_DISTRO)
 
     def flush(self) -> None:

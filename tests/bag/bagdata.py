@@ -70,7 +70,7 @@ def message(topic: Topic, i: int) -> Any:
         ]
         return msg
     if topic.type == "std_msgs/msg/Bool":
-        return Bool(data=i % 2 == 1)
+        return Bool(data=i % 8 == 3)  # alternates on the every-fourth-sample estop topic
     raise ValueError(topic.type)
 
 

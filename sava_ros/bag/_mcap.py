@@ -222,6 +222,7 @@ class Scanner:
             self._problem("corrupt", 0, "does not start with the MCAP magic (not an MCAP file)")
             return
         offset = len(MAGIC)
+        in_summary = False
         while True:
             if offset == size:
                 self._problem("truncated", offset, "file ends without a footer (the writer did not close it)")
@@ -242,19 +243,35 @@ class Scanner:
                 self._problem("truncated", offset, f"record of {length} bytes cut off after {size - offset - 9} bytes")
                 return
             if opcode == OP_FOOTER:
-                f.seek(end)
-                if f.read(len(MAGIC)) != MAGIC:
-                    self._problem("truncated", end, "footer is not followed by the closing magic")
-                else:
-                    self.complete = True
+                self._footer(f, offset, end)
                 return
-            if opcode in (OP_CHUNK, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_METADATA):
+            if opcode == OP_DATA_END:
+                in_summary = True  # the summary repeats schemas and channels; they were already seen
+            elif not in_summary and opcode in (OP_CHUNK, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_METADATA):
                 body = f.read(length)
                 try:
                     yield from self._record(opcode, body, offset)
                 except MalformedError as err:
                     self._problem("corrupt", offset, f"{_OP_NAMES[opcode]} record: {err}")
             offset = end
+
+    def _footer(self, f: BinaryIO, offset: int, end: int) -> None:
+        """Check the closing magic and the summary CRC (a bad summary would mislead indexed readers)."""
+        f.seek(offset)
+        footer = f.read(end - offset)
+        if f.read(len(MAGIC)) != MAGIC:
+            self._problem("truncated", end, "footer is not followed by the closing magic")
+            return
+        if len(footer) < _FOOTER_SIZE:
+            self._problem("corrupt", offset, "footer record is too short")
+            return
+        summary_start, _, crc = struct.unpack_from("<QQI", footer, 9)
+        if crc != 0 and len(MAGIC) <= summary_start <= offset and offset - summary_start <= RECORD_LIMIT:
+            f.seek(summary_start)
+            if zlib.crc32(f.read(offset - summary_start) + footer[:25]) != crc:
+                self._problem("corrupt", summary_start, "summary section fails its CRC")
+                return
+        self.complete = True
 
     def _record(
         self, opcode: int, body: bytes, offset: int

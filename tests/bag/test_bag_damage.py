@@ -35,6 +35,7 @@ from sava_ros.bag import (
     open_bag,
     repair,
 )
+from sava_ros.bag._mcap import read_summary
 from sava_ros.errors import BagError
 from tests.bag.bagdata import SAMPLE_TOPICS, Sample, as_tuples, samples, write_samples
 
@@ -113,6 +114,15 @@ def test_bit_flip_skips_only_the_damaged_chunk(tmp_path: Path, chunked, where: s
     assert got == as_tuples(items[:before] + items[before + n :])
     assert isinstance(err, BagCorruptError) and "sava bag repair" in str(err)
 
+    report = repair(path, keep_original=False)
+    assert [(f.rewritten, f.message_count) for f in report.files] == [(True, len(got))]
+    assert not report.metadata_written  # a single file has no metadata.yaml
+    assert as_tuples(open_bag(path).messages()) == got
+    with open(path, "rb") as f:
+        summary = make_reader(f, validate_crcs=True).get_summary()
+    assert len(summary.channels) == len(SAMPLE_TOPICS) and len(summary.schemas) == len(SAMPLE_TOPICS)
+    assert list(tmp_path.iterdir()) == [path]
+
 
 def test_uncompressed_bit_flip_is_caught_by_the_chunk_crc(tmp_path: Path, sample_messages) -> None:  # type: ignore[no-untyped-def]
     bag = write_samples(tmp_path / "n", sample_messages[:100], compression="none")
@@ -135,6 +145,28 @@ def test_broken_framing_stops_at_the_break(tmp_path: Path, chunked) -> None:  # 
     got, err = read_all(path)
     assert got == as_tuples(items[: sum(c[2] for c in chunks[:3])])
     assert isinstance(err, BagCorruptError) and "opcode 0x42" in str(err)
+
+
+def test_damaged_summary_falls_back_to_scanning(tmp_path: Path, chunked) -> None:  # type: ignore[no-untyped-def]
+    data, items, _ = chunked
+    assert read_summary_of(data, tmp_path / "ok.mcap") is not None
+    damaged = bytearray(data)
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 20)  # footer: summary_start field
+    damaged[summary_start + 20] ^= 0xFF
+    path = tmp_path / "summary.mcap"
+    assert read_summary_of(bytes(damaged), path) is None  # summary CRC mismatch: not trusted
+    result = info(path)
+    assert result.message_count == len(items)
+    assert [(p.kind, p.offset, p.detail) for p in result.problems] == [
+        ("corrupt", summary_start, "summary section fails its CRC")
+    ]
+    assert repair(path).files[0].rewritten
+    assert read_summary(path) is not None and info(path).problems == ()
+
+
+def read_summary_of(data: bytes, path: Path):  # type: ignore[no-untyped-def]
+    path.write_bytes(data)
+    return read_summary(path)
 
 
 def test_huge_lengths_are_refused_without_allocating(tmp_path: Path) -> None:

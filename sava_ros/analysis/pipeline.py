@@ -1,0 +1,66 @@
+"""``sava reproduce`` as a function: plan the runs, simulate them, summarise, write the report.
+
+The CLI and the benchmark call :func:`reproduce`; everything it does is in the pure analysis modules.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from sava_ros.analysis.experiments import ExperimentConfig, RunKey, plan, run_experiments
+from sava_ros.analysis.report import prepare_out, write_outputs
+from sava_ros.analysis.reproduction import Reproduction, summarise
+from sava_ros.analysis.sensitivity import VARIANTS, count_runs, run_sensitivity
+
+
+@dataclass(frozen=True)
+class Outcome:
+    reproduction: Reproduction
+    paths: list[Path]
+    n_runs: int
+    """Simulations run (grid and sensitivity)."""
+    elapsed: float
+    """Wall-clock time [s] of the whole reproduction."""
+
+
+def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False,
+              sensitivity: bool = True) -> Outcome:
+    """Run the grid (and the sensitivity variants) and write report.md, results.json and the figures."""
+    start = time.perf_counter()
+    out = prepare_out(out)
+    keys = plan(config.controllers)
+    variants = VARIANTS if sensitivity else ()
+    total = len(keys) + count_runs(variants)
+    bar = _bar(total, progress)
+
+    def tick(_key: RunKey) -> None:
+        bar.update(1)
+
+    try:
+        res = run_experiments(config, keys, on_run=tick)
+        sens = run_sensitivity(config, variants, on_run=tick)
+    finally:
+        bar.close()
+    rep = summarise(res, sens)
+    paths = write_outputs(rep, out)
+    return Outcome(rep, paths, total, time.perf_counter() - start)
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _bar(total: int, enabled: bool) -> _NoBar:
+    if not enabled:
+        return _NoBar()
+    import sys
+
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", desc="reproduce", file=sys.stderr)  # type: ignore[return-value]

@@ -4,7 +4,9 @@ The scanner parses records itself (MCAP spec, https://mcap.dev/spec) instead of 
 ``mcap.stream_reader`` because it must survive any input: every length is checked against the bytes
 that remain and against :data:`RECORD_LIMIT` before anything is read or allocated, decompression is
 bounded by the chunk's declared size, and a damaged chunk whose framing is intact is skipped so the
-chunks after it stay readable. Problems are collected, not raised; callers decide.
+chunks after it stay readable. Where the framing itself is broken, a file with a valid (CRC-checked)
+summary is resumed at the next chunk its chunk index lists; without one the scan stops there. Problems
+are collected, not raised; callers decide.
 """
 
 from __future__ import annotations
@@ -82,6 +84,7 @@ class Summary:
     schemas: dict[int, SchemaRecord] = field(default_factory=dict)
     channels: dict[int, ChannelRecord] = field(default_factory=dict)
     chunk_compressions: list[str] = field(default_factory=list)
+    chunk_offsets: list[int] = field(default_factory=list)  # chunk record starts, ascending
     metadata_offsets: list[tuple[str, int, int]] = field(default_factory=list)  # name, offset, length
 
 
@@ -204,6 +207,7 @@ class Scanner:
         self.problems: list[Problem] = []
         self.complete = False
         self.chunk_compressions: set[str] = set()
+        self._summary: Summary | Literal[False] | None = False
 
     def _problem(self, kind: Literal["truncated", "corrupt"], offset: int, detail: str) -> None:
         self.problems.append(Problem(kind, offset, detail))
@@ -232,16 +236,27 @@ class Scanner:
                 return
             f.seek(offset)
             opcode, length = struct.unpack("<BQ", f.read(9))
-            if opcode not in _KNOWN_OPS and opcode < 0x80:
-                self._problem("corrupt", offset, f"invalid record opcode {opcode:#04x} (not a record boundary)")
-                return
             end = offset + 9 + length
-            if length > RECORD_LIMIT:
-                self._problem("corrupt", offset, f"record length {length} exceeds the {RECORD_LIMIT} limit")
-                return
-            if end > size:
-                self._problem("truncated", offset, f"record of {length} bytes cut off after {size - offset - 9} bytes")
-                return
+            broken = None
+            if opcode not in _KNOWN_OPS and opcode < 0x80:
+                broken = f"invalid record opcode {opcode:#04x} (not a record boundary)"
+            elif length > RECORD_LIMIT:
+                broken = f"record length {length} exceeds the {RECORD_LIMIT} limit"
+            elif end > size:
+                broken = f"record of {length} bytes cut off after {size - offset - 9} bytes"
+            if broken is not None:
+                summary = self._index()
+                if summary is None:  # nothing tells where the next record starts
+                    self._problem("truncated" if end > size and length <= RECORD_LIMIT else "corrupt", offset, broken)
+                    return
+                resume = next((c for c in summary.chunk_offsets if c > offset), None)
+                self._problem("corrupt", offset, broken + ("; resumed at the next indexed chunk" if resume else ""))
+                if resume is None or in_summary:
+                    return
+                yield from summary.schemas.values()  # the broken part may have declared them
+                yield from summary.channels.values()
+                offset = resume
+                continue
             if opcode == OP_FOOTER:
                 self._footer(f, offset, end)
                 return
@@ -254,6 +269,12 @@ class Scanner:
                 except MalformedError as err:
                     self._problem("corrupt", offset, f"{_OP_NAMES[opcode]} record: {err}")
             offset = end
+
+    def _index(self) -> Summary | None:
+        """The file's summary (CRC-checked), read once, to step over a broken record to the next chunk."""
+        if self._summary is False:
+            self._summary = read_summary(self.path)
+        return self._summary
 
     def _footer(self, f: BinaryIO, offset: int, end: int) -> None:
         """Check the closing magic and the summary CRC (a bad summary would mislead indexed readers)."""
@@ -363,7 +384,9 @@ def read_summary(path: Path) -> Summary | None:
                 out.channel_message_counts = c.u16_u64_map()
             elif op == OP_CHUNK_INDEX:
                 c = _Cursor(body)
-                c.take(8 * 4)
+                c.take(8 * 2)
+                out.chunk_offsets.append(c.u64())
+                c.take(8)
                 c.take(c.u32())  # message index offsets
                 c.u64()
                 out.chunk_compressions.append(c.string())
@@ -374,6 +397,7 @@ def read_summary(path: Path) -> Summary | None:
             pos += 9 + n
     except MalformedError:
         return None
+    out.chunk_offsets.sort()
     return out
 
 

@@ -135,16 +135,28 @@ def test_uncompressed_bit_flip_is_caught_by_the_chunk_crc(tmp_path: Path, sample
     assert isinstance(err, BagCorruptError) and "CRC" in str(err)
 
 
-def test_broken_framing_stops_at_the_break(tmp_path: Path, chunked) -> None:  # type: ignore[no-untyped-def]
+def test_broken_framing_resumes_at_the_next_indexed_chunk(tmp_path: Path, chunked) -> None:  # type: ignore[no-untyped-def]
     data, items, chunks = chunked
-    start = chunks[3][0]
     damaged = bytearray(data)
-    damaged[start] = 0x42  # not an opcode: the scanner cannot know where records start any more
+    damaged[chunks[0][0]] = 0x42  # not an opcode: where the next record starts is unknown from here
+    path = tmp_path / "frame.mcap"
+    path.write_bytes(bytes(damaged))
+    got, err = read_all(path)
+    # the first chunk (which also declared the schemas and channels) is lost; the chunk index and the
+    # summary's channels carry the reader to every later chunk
+    assert got == as_tuples(items[chunks[0][2] :])
+    assert isinstance(err, BagCorruptError) and "opcode 0x42" in str(err) and "resumed" in str(err)
+
+
+def test_broken_framing_without_summary_stops_at_the_break(tmp_path: Path, chunked) -> None:  # type: ignore[no-untyped-def]
+    data, items, chunks = chunked
+    damaged = bytearray(data[: chunks[6][1]])  # an unfinished file: no summary to resume from
+    damaged[chunks[3][0] + 1 : chunks[3][0] + 9] = struct.pack("<Q", 2**40)  # absurd record length
     path = tmp_path / "frame.mcap"
     path.write_bytes(bytes(damaged))
     got, err = read_all(path)
     assert got == as_tuples(items[: sum(c[2] for c in chunks[:3])])
-    assert isinstance(err, BagCorruptError) and "opcode 0x42" in str(err)
+    assert isinstance(err, BagCorruptError) and "exceeds" in str(err)
 
 
 def test_damaged_summary_falls_back_to_scanning(tmp_path: Path, chunked) -> None:  # type: ignore[no-untyped-def]

@@ -184,12 +184,29 @@ def read_metadata_file(bag_dir: Path) -> dict[str, Any]:
     missing = [k for k in required if k not in meta]
     if missing:
         raise BagCorruptError(f"{path} lacks {', '.join(missing)}; run `sava bag repair {bag_dir}`")
+    try:
+        _check_shapes(meta)
+    except (TypeError, KeyError, ValueError) as err:
+        raise BagCorruptError(f"{path} has a malformed field ({err!r}); run `sava bag repair {bag_dir}`") from err
     if meta.get("storage_identifier") != STORAGE_ID:
         raise BagCorruptError(
             f"{path}: storage '{meta.get('storage_identifier')}' is not supported (only mcap); "
             "convert the bag with `ros2 bag convert`"
         )
     return meta
+
+
+def _check_shapes(meta: Mapping[str, Any]) -> None:
+    """Raise TypeError/KeyError/ValueError unless the fields the reader uses have the right shapes."""
+    if not all(isinstance(p, str) for p in meta["relative_file_paths"]):
+        raise TypeError("relative_file_paths must be a list of file names")
+    numbers = [meta["starting_time"]["nanoseconds_since_epoch"], meta["duration"]["nanoseconds"], meta["message_count"]]
+    for topic in meta["topics_with_message_count"]:
+        if not all(isinstance(topic["topic_metadata"][k], str) for k in ("name", "type")):
+            raise TypeError("topic name and type must be strings")
+        numbers.append(topic["message_count"])
+    if not all(isinstance(n, int) for n in numbers):
+        raise TypeError("times and counts must be integers")
 
 
 # Keys older rosbag2 versions lack (rosbag2_storage/include/rosbag2_storage/yaml.hpp decode()).

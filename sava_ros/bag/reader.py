@@ -105,7 +105,13 @@ def _file_order(path: Path) -> tuple[int, str]:
 
 
 class Bag:
-    """An opened bag; create it with :func:`open_bag`."""
+    """An opened bag; create it with :func:`open_bag`.
+
+    ``files`` are the ``.mcap`` files in reading order, ``metadata`` the parsed metadata.yaml (``None``
+    for a single file or when it is missing or unreadable), ``problems_on_open`` what was already wrong
+    before reading (metadata.yaml missing or bad, a listed file missing) and ``problems`` everything found
+    by the last :meth:`messages` pass.
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -214,7 +220,11 @@ class Bag:
             try:
                 decoder = self._factory.decoder_for(
                     SERIALIZATION_FORMAT,
-                    McapSchema(id=schema.id, name=schema.name, encoding=schema.encoding, data=schema.data),
+                    # mcap_ros2 caches decoders by schema id, and ids repeat across files: give each
+                    # type its own id (we cache by type name ourselves)
+                    McapSchema(
+                        id=len(self._decoders) + 1, name=schema.name, encoding=schema.encoding, data=schema.data
+                    ),
                 )
             except Exception as err:  # the vendored msg parser raises assorted errors on bad text
                 raise BagSchemaError(f"schema of {message.type} in {self.path} does not parse: {err}") from err

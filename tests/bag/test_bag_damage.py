@@ -223,6 +223,14 @@ def test_bad_metadata_and_missing_files_are_reported_after_reading(tmp_path: Pat
     assert got == as_tuples(sample_messages[:40])
     assert isinstance(err, BagCorruptError) and "lacks files" in str(err)
 
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["files"] = []
+    meta["rosbag2_bagfile_information"]["message_count"] = "forty"
+    (bag / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    got, err = read_all(bag)
+    assert got == as_tuples(sample_messages[:40])
+    assert isinstance(err, BagCorruptError) and "malformed field" in str(err)
+
     split = write_samples(tmp_path / "s", sample_messages, split_duration_s=0.5)
     (split / "s_1.mcap").unlink()
     got, err = read_all(split)

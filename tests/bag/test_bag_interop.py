@@ -111,3 +111,21 @@ def test_reads_a_bag_written_by_rosbags(tmp_path: Path, version: int) -> None:
     # the single .mcap inside opens too
     (mcap,) = path.glob("*.mcap")
     assert as_tuples(open_bag(mcap).messages()) == as_tuples(got)
+
+
+def test_decoding_follows_type_not_schema_id_across_files(tmp_path: Path) -> None:
+    # Two files with one type each, so schema id 1 means JointState in one and Clock in the other;
+    # decoding must still pick each message's own definition.
+    state, clock = SAMPLE_TOPICS[:1], SAMPLE_TOPICS[1:2]
+    write_samples(tmp_path / "a", samples(4, topics=state), topics=state)
+    write_samples(tmp_path / "b", samples(4, topics=clock), topics=clock)
+    merged = tmp_path / "merged"
+    merged.mkdir()
+    (tmp_path / "a" / "a_0.mcap").rename(merged / "merged_0.mcap")
+    (tmp_path / "b" / "b_0.mcap").rename(merged / "merged_1.mcap")
+    bag = open_bag(merged)
+    decoded = list(bag.decoded(strict=False))
+    assert [p.detail for p in bag.problems] == ["missing (the recording was not closed)"]
+    assert [m.type for m, _ in decoded] == [state[0].type] * 4 + [clock[0].type] * 4
+    assert [msg.clock.nanosec for _, msg in decoded[4:]] == [(T0_NS + i * 1_000_000) % NS_PER_S for i in range(4)]
+    assert list(decoded[0][1].name) == list(ENTRIES)

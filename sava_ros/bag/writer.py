@@ -12,6 +12,7 @@ both, and :func:`sava_ros.bag.open_bag` reads it as it is.
 
 from __future__ import annotations
 
+import operator
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -49,6 +50,17 @@ LIBRARY = "sava_ros bag writer (mcap python)"
 METADATA_RECORD = "rosbag2"
 
 
+def _ns(field: str, value: int) -> int:
+    """A time as a u64 of nanoseconds; any integer type (numpy's too) is accepted, floats are not."""
+    try:
+        ns = operator.index(value)
+    except TypeError:
+        ns = -1
+    if not 0 <= ns < 2**64:
+        raise BagWriteError(f"{field}={value!r} is not a non-negative integer nanosecond time")
+    return ns
+
+
 @dataclass(frozen=True)
 class ChannelSpec:
     """What one MCAP channel needs: topic, schema, and the metadata rosbag2 reads back."""
@@ -73,7 +85,13 @@ class McapFileWriter:
             self._sink = FileSink(path)
         except OSError as err:
             raise BagWriteError(f"cannot create {path}: {err}") from err
-        self._mcap = McapWriter(self._sink, chunk_size=chunk_size, compression=_COMPRESSION[compression])
+        # FileSink has the write/tell/flush the mcap writer uses; it is not an IO subclass on purpose
+        # (the writer would wrap a raw file in a BufferedWriter and hold chunks back from the OS)
+        self._mcap = McapWriter(
+            self._sink,  # type: ignore[arg-type]
+            chunk_size=chunk_size,
+            compression=_COMPRESSION[compression],
+        )
         self._mcap.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._chunk_interval_ns = chunk_interval_ns
@@ -99,7 +117,8 @@ class McapFileWriter:
 
     def write(self, channel_id: int, data: bytes | bytearray | memoryview, log_time: int, publish_time: int) -> None:
         before = self._sink.tell()
-        self._mcap.add_message(channel_id, log_time, data, publish_time, 0)
+        # any bytes-like works: the chunk builder copies it into its buffer at once
+        self._mcap.add_message(channel_id, log_time, data, publish_time, 0)  # type: ignore[arg-type]
         self.message_count += 1
         self.start_ns = log_time if self.start_ns is None else min(self.start_ns, log_time)
         self.end_ns = log_time if self.end_ns is None else max(self.end_ns, log_time)
@@ -239,13 +258,11 @@ class BagWriter:
             entry = self._topics.get(topic)
             if entry is None:
                 raise BagWriteError(f"topic {topic} was not added; call add_topic({topic!r}, type, qos) first")
-            for field, value in (("log_time_ns", log_time_ns), ("publish_time_ns", publish_time_ns)):
-                if not isinstance(value, int) or not 0 <= value < 2**64:
-                    raise BagWriteError(f"{field}={value!r} is not a non-negative integer nanosecond time")
-            if self._should_split(log_time_ns):
+            log, pub = _ns("log_time_ns", log_time_ns), _ns("publish_time_ns", publish_time_ns)
+            if self._should_split(log):
                 self._guarded(self._split)
             channel = self._file.channels[topic]
-            self._guarded(lambda: self._file.write(channel, data, log_time_ns, publish_time_ns))
+            self._guarded(lambda: self._file.write(channel, data, log, pub))
             entry.count += 1
 
     def _should_split(self, log_time_ns: int) -> bool:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from mcap.reader import make_reader
@@ -201,10 +202,14 @@ def test_writer_refuses_misuse(tmp_path: Path, sample_messages: list[Sample]) ->
         w.add_topic(STATE.name, "std_msgs/msg/Bool", STATE.qos)
     with pytest.raises(BagWriteError, match="non-negative"):
         w.write(STATE.name, data, log_time_ns=-1, publish_time_ns=1)
+    with pytest.raises(BagWriteError, match="non-negative integer"):
+        w.write(STATE.name, data, log_time_ns=1.5, publish_time_ns=1)  # type: ignore[arg-type]
+    w.write(STATE.name, data, log_time_ns=np.int64(7), publish_time_ns=np.uint64(6))  # numpy ints are fine
     with pytest.raises(LookupError, match="no checked-in schema"):
         w.add_topic("/img", "sensor_msgs/msg/Image", STATE.qos)
     w.close()
     w.close()  # idempotent
+    assert [(m.log_time_ns, m.publish_time_ns) for m in open_bag(tmp_path / "m").messages()] == [(7, 6)]
     with pytest.raises(BagWriteError, match="closed"):
         w.write(STATE.name, data, log_time_ns=1, publish_time_ns=1)
     with pytest.raises(BagWriteError, match="already exists"):

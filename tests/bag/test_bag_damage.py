@@ -253,13 +253,10 @@ def test_non_strict_reading_collects_problems(tmp_path: Path, chunked) -> None: 
 def test_random_bytes_give_only_bag_errors(tmp_path: Path, blob: bytes, with_magic: bool) -> None:
     path = tmp_path / "random.mcap"
     path.write_bytes((b"\x89MCAP0\r\n" if with_magic else b"") + blob)
-    try:
-        got, err = read_all(path)
-    except NotABagError:
-        assert not with_magic
-        return
-    assert got == [] or with_magic
-    assert err is not None or blob.endswith(b"\x89MCAP0\r\n")
+    _, err = read_all(path)  # anything but a BagError escaping fails the test
+    magic = with_magic or blob.startswith(b"\x89MCAP0\r\n")
+    assert isinstance(err, NotABagError) != magic
+    assert err is not None or blob.endswith(b"\x89MCAP0\r\n")  # only a footer + magic can end cleanly
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -24,9 +24,7 @@ def contract_types() -> list[str]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--out", type=Path, default=SCHEMA_DIR, help="output directory (default: %(default)s)"
-    )
+    parser.add_argument("--out", type=Path, default=SCHEMA_DIR, help="output directory (default: %(default)s)")
     args = parser.parse_args()
     for path in write_schemas([installed_schema(t) for t in contract_types()], directory=args.out):
         print(path)

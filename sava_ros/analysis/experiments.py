@@ -151,7 +151,8 @@ def run_experiments(config: ExperimentConfig, keys: Sequence[RunKey] | None = No
         p = plant[key.model]
         controller = make_controller(PAPER_CONTROLLER if key.controller == BASELINE else key.controller, p,
                                      key.case)
-        runs[key] = simulate(p, roads[key.road], controller, duration=config.duration(key.road),
+        # RoadProfile.name is a read-only property, simulate's RoadLike asks for an attribute: same thing.
+        runs[key] = simulate(p, roads[key.road], controller, duration=config.duration(key.road),  # type: ignore[arg-type]
                              meta={"seed": config.seed, "speed_kmh": config.speed_kmh,
                                    "experiment_controller": key.controller})
         if on_run is not None:

@@ -35,7 +35,9 @@ def _axes(title: str) -> tuple[Figure, Axes]:
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=FIGSIZE, layout="constrained")
+    fig = Figure(figsize=FIGSIZE)
+    # Fixed margins: an automatic layout engine costs more than drawing these plots.
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.12, top=0.92)
     ax = fig.add_subplot()
     ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
@@ -63,7 +65,7 @@ def transmissibility_figure(transfers: Mapping[Case, Transfer], *, title: str, y
     fig, ax = _axes(title)
     lo, hi = band
     for case, tr in transfers.items():
-        keep = (tr.f >= lo / 2) & (tr.f <= 2 * hi)
+        keep = (tr.f >= lo / 2) & (tr.f <= 1.5 * hi)
         ax.loglog(tr.f[keep], tr.magnitude[keep], linewidth=1.0, **CASE_STYLE[case])  # type: ignore[arg-type]
     ax.axvspan(lo, hi, color="grey", alpha=0.08, label=f"analysis band {lo:g}-{hi:g} Hz")
     ax.set_xlabel("frequency [Hz]")

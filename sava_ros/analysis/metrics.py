@@ -200,8 +200,16 @@ def compute_table(spec: TableSpec, runs: Mapping[Case, SimResult], settings: Met
 def comfort(result: SimResult, column: str, window: tuple[float, float] | None = None) -> Comfort:
     """ISO 2631-1 Wk-weighted RMS and VDV of the acceleration ``column`` [m/s^2] over ``window``."""
     fs = sample_rate(result)
-    a = windowed(result, column, window)
-    return Comfort(wk_rms=iso2631.weighted_rms(a, fs, "Wk"), vdv=iso2631.vdv(a, fs, "Wk"))
+    if window is None:
+        a = np.asarray(result[column], dtype=np.float64)
+        return Comfort(wk_rms=iso2631.weighted_rms(a, fs, "Wk"), vdv=iso2631.vdv(a, fs, "Wk"))
+    # Weight the whole record first (a meter running from the start), then keep the window, so the
+    # filter's start-up transient does not land inside the window. ISO 2631-1 Eqs. (1) and (9).
+    aw = iso2631.weight(result[column], fs, "Wk")
+    inside = aw[(result.t >= window[0]) & (result.t <= window[1])]
+    if inside.size == 0:
+        raise ParameterError("window", f"no samples of the result in [{window[0]}, {window[1]}] s")
+    return Comfort(wk_rms=float(np.sqrt(np.mean(inside**2))), vdv=float((np.sum(inside**4) / fs) ** 0.25))
 
 
 def switching_rate(result: SimResult) -> tuple[float, float]:

@@ -135,7 +135,9 @@ def explain(d: Difference, rep: Reproduction) -> str:
     switching = [f"*{s.variant.name}* {s.tables[d.table][d.case][0 if d.column == 'peak' else 1]:+.1f} %"
                  for s in rep.sensitivity if s.variant.name in SWITCHING_VARIANTS and s.error is None
                  and d.table in s.tables]
-    valves = (f"The valves switch {d.switching[0]:.0f}/s (seat) and {d.switching[1]:.0f}/s (suspension) in this run"
+    seed = "" if d.seed_delta is None else \
+        f"Another white-noise seed moves this cell by {d.seed_delta:+.1f} points (statistical spread). "
+    valves = seed + (f"The valves switch {d.switching[0]:.0f}/s (seat) and {d.switching[1]:.0f}/s (suspension) in this run"
               + (f"; with slower switching: {', '.join(switching)}." if switching else "."))
     return head + why + valves
 

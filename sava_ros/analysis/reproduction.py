@@ -38,7 +38,7 @@ from sava_ros.analysis.metrics import (
     velocity_psd,
 )
 from sava_ros.analysis.paper import TABLES, Kind, Road
-from sava_ros.analysis.sensitivity import SensitivityResult
+from sava_ros.analysis.sensitivity import SEED_VARIANT, SensitivityResult
 from sava_ros.analysis.spectra import PeakRms, percent_reduction
 from sava_ros.control.base import Case, parse_case
 from sava_ros.models.layout import ModelKind
@@ -93,11 +93,13 @@ class Difference:
     ours: float
     paper: float
     spread: tuple[float, float]
-    """(min, max) of the cell over the nominal run and every feasible variant [%]."""
+    """(min, max) of the cell over the nominal run and every feasible parameter variant [%]."""
     closest: tuple[str, float]
     """The run (variant name, or 'nominal') whose value is nearest the paper's, and that value."""
     switching: tuple[float, float]
     """Switching rates [1/s] (seat, suspension valve) of the nominal run of this cell."""
+    seed_delta: float | None
+    """The cell with the next white-noise seed minus ours [points]; None for the swell tables."""
 
     @property
     def within_spread(self) -> bool:
@@ -174,14 +176,18 @@ def differences(tables: dict[int, TableResult], sensitivity: Sequence[Sensitivit
             for j, column in enumerate(("peak", "rms")):
                 if abs(ours[j] - paper[j]) <= DIFFERENCE_POINTS:
                     continue
+                feasible = [s for s in sensitivity if s.error is None and number in s.tables]
                 candidates = [("nominal", ours[j])] + [
-                    (s.variant.name, s.tables[number][case_number][j]) for s in sensitivity
-                    if s.error is None and number in s.tables]
+                    (s.variant.name, s.tables[number][case_number][j]) for s in feasible
+                    if s.variant.name != SEED_VARIANT]
+                seed = [s.tables[number][case_number][j] - ours[j] for s in feasible
+                        if s.variant.name == SEED_VARIANT]
                 values = [v for _, v in candidates]
                 closest = min(candidates, key=lambda nv: abs(nv[1] - paper[j]))
                 run = res.get(spec.model, spec.road, PAPER_CONTROLLER, parse_case(case_number))
                 out.append(Difference(number, case_number, column, ours[j], float(paper[j]),
-                                      (min(values), max(values)), closest, switching_rate(run)))
+                                      (min(values), max(values)), closest, switching_rate(run),
+                                      seed[0] if seed else None))
     return tuple(out)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from sava_ros.analysis.experiments import (
     CONTROLLED_CASES,
@@ -49,7 +50,7 @@ def _chambers(factor: float) -> ParamsChange:
     return change
 
 
-def _integration(**changes: float) -> ParamsChange:
+def _integration(**changes: Any) -> ParamsChange:
     return lambda p: p.replace(integration=dataclasses.replace(p.integration, **changes))
 
 
@@ -63,6 +64,9 @@ class Variant:
     change: ParamsChange = _identity
     swell_options: tuple[tuple[str, float], ...] = ()
     roads: tuple[Road, ...] = (Road.SWELL, Road.WHITE_NOISE)
+    seed_offset: int = 0
+    """Added to the white-noise seed: a different realisation of the same road, to show the
+    statistical spread of the transfer tables."""
 
 
 VARIANTS: tuple[Variant, ...] = (
@@ -86,7 +90,11 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("swell h 8 cm", "RideSwell.height", "0.08 m", swell_options=(("height", 0.08),), roads=(Road.SWELL,)),
     Variant("swell L 2.5 m", "RideSwell.length", "2.5 m", swell_options=(("length", 2.5),), roads=(Road.SWELL,)),
     Variant("swell L 10 m", "RideSwell.length", "10 m", swell_options=(("length", 10.0),), roads=(Road.SWELL,)),
+    Variant("seed+1", "white-noise seed", "seed + 1 (another realisation)", roads=(Road.WHITE_NOISE,),
+            seed_offset=1),
 )
+#: The variant that measures seed-to-seed spread, not an omitted parameter.
+SEED_VARIANT = "seed+1"
 
 
 @dataclass(frozen=True)
@@ -110,7 +118,7 @@ def run_variant(variant: Variant, config: ExperimentConfig,
 
     An infeasible variant (e.g. the passive opening falls outside [A_vmin, A_vmax]) is reported with the
     core's error message instead of raising."""
-    cfg = dataclasses.replace(config, controllers=(PAPER_CONTROLLER,),
+    cfg = dataclasses.replace(config, controllers=(PAPER_CONTROLLER,), seed=config.seed + variant.seed_offset,
                               swell_options=(*config.swell_options, *variant.swell_options))
     keys = variant_keys(variant)
     done: list[RunKey] = []

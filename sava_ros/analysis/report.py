@@ -137,9 +137,9 @@ def explain(d: Difference, rep: Reproduction) -> str:
                  and d.table in s.tables]
     seed = "" if d.seed_delta is None else \
         f"Another white-noise seed moves this cell by {d.seed_delta:+.1f} points (statistical spread). "
-    valves = seed + (f"The valves switch {d.switching[0]:.0f}/s (seat) and {d.switching[1]:.0f}/s (suspension) in this run"
-              + (f"; with slower switching: {', '.join(switching)}." if switching else "."))
-    return head + why + valves
+    valves = (f"The valves switch {d.switching[0]:.0f}/s (seat) and {d.switching[1]:.0f}/s (suspension) "
+              "in this run" + (f"; with slower switching: {', '.join(switching)}." if switching else "."))
+    return head + why + seed + valves
 
 
 def _assumptions() -> list[str]:

@@ -17,6 +17,7 @@ from sava_ros.errors import SavaError
 #: Subcommand modules, in the order ``sava --help`` lists them. Add a line to add a command group.
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sava_ros.cli.simulate",
+    "sava_ros.cli.tune",
     "sava_ros.cli.bag",
     "sava_ros.cli.reproduce",
 )

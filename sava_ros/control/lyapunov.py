@@ -69,8 +69,8 @@ def lyapunov_matrix(params: PlantParams, weights: Sequence[float]) -> np.ndarray
     S = state_scales(params)
     Az = A * S[None, :] / S[:, None]  # S^-1 A S
     Qz = scipy.linalg.solve_continuous_lyapunov(Az.T, -np.diag(w))
-    Qz = 0.5 * (Qz + Qz.T)
-    return Qz / S[:, None] / S[None, :]
+    Q = Qz / np.outer(S, S)
+    return 0.5 * (Q + Q.T)  # exactly symmetric despite rounding
 
 
 @dataclass(frozen=True)

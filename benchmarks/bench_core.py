@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -26,6 +27,7 @@ from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
 from sava_ros.road import make_road
 from sava_ros.sim import kernels as K
+from sava_ros.sim.result import SimResult
 from sava_ros.sim.simulate import simulate
 from sava_ros.sim.step import initial_state, pack
 
@@ -50,7 +52,7 @@ def rhs_lumped(x: np.ndarray, xd: float, p: np.ndarray, a1: float, a2: float) ->
     return dx
 
 
-def best_time(fn, repeats: int = REPEATS) -> float:  # noqa: ANN001
+def best_time(fn: Callable[[], object], repeats: int = REPEATS) -> float:
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -59,53 +61,60 @@ def best_time(fn, repeats: int = REPEATS) -> float:  # noqa: ANN001
     return min(times)
 
 
+def bench_road(road_name: str, params: PlantParams) -> None:
+    areas = hyd.passive_areas(params)
+    p = pack(params)
+    ref_params = params.replace(integration=dataclasses.replace(params.integration, substeps=1000))
+    road = make_road(road_name, duration=DURATION, seed=1)
+
+    def ours() -> SimResult:
+        return simulate(params, road, FixedValves(params), duration=DURATION)
+
+    ours()  # warm-up (compilation)
+    t_ours = best_time(ours)
+    r = ours()
+    ref = simulate(ref_params, road, FixedValves(ref_params), duration=DURATION)
+    keep = r.t <= IVP_HORIZON
+    t_eval = r.t[keep]
+    ref_xs = ref["x_s"][keep]
+    scale = np.max(np.abs(ref_xs))
+    err_ours = np.max(np.abs(r["x_s"][keep] - ref_xs)) / scale
+    print(f"{road_name:12s} {'sava (compiled)':16s} {1e3 * t_ours:10.2f} {DURATION / t_ours:12.0f} "
+          f"{err_ours:11.2e} {1.0:8.1f}")
+    x0 = initial_state(params)[:8]
+
+    def f(t: float, x: np.ndarray) -> np.ndarray:
+        return rhs_lumped(x, float(road.displacement(t)), p, areas[0], areas[1])
+
+    for method in ("LSODA", "Radau"):
+        chosen = None
+        for rtol in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
+            t0 = time.perf_counter()
+            # max_step: without it LSODA steps over the swell, which starts after 0.2 s of flat road
+            sol = solve_ivp(f, (0.0, t_eval[-1]), x0, method=method, t_eval=t_eval, rtol=rtol,
+                            atol=rtol * np.array([1e-2] * 3 + [1e-1] * 3 + [1e5] * 2), max_step=0.01)
+            wall = time.perf_counter() - t0
+            if not sol.success:
+                continue
+            err = np.max(np.abs(sol.y[1] - ref_xs)) / scale
+            if err <= err_ours:
+                chosen = (rtol, wall, err)
+                break
+        if chosen is None:
+            print(f"{road_name:12s} {method:16s} did not reach the accuracy of ours within rtol 1e-8")
+            continue
+        rtol, wall, err = chosen
+        per_s = wall / IVP_HORIZON
+        print(f"{road_name:12s} {method + f' rtol={rtol:.0e}':16s} {1e3 * per_s * DURATION:10.1f} "
+              f"{1 / per_s:12.1f} {err:11.2e} {per_s * DURATION / t_ours:8.0f}")
+
+
 def main() -> None:
     params = PlantParams()
-    areas = hyd.passive_areas(params)
-    ref_params = params.replace(integration=dataclasses.replace(params.integration, substeps=1000))
-    p = pack(params)
     print(f"10 s of TEST 1, valves passive; solve_ivp rows extrapolated from {IVP_HORIZON} s (wall per 10 s)")
     print(f"{'road':12s} {'solver':16s} {'wall [ms]':>10s} {'x real time':>12s} {'rel. error':>11s} {'ratio':>8s}")
     for road_name in ("swell", "white-noise"):
-        road = make_road(road_name, duration=DURATION, seed=1)
-        ours = lambda: simulate(params, road, FixedValves(params), duration=DURATION)  # noqa: E731
-        ours()  # warm-up (compilation)
-        t_ours = best_time(ours)
-        r = ours()
-        ref = simulate(ref_params, road, FixedValves(ref_params), duration=DURATION)
-        print(f"{road_name:12s} {'sava (compiled)':16s} {1e3 * t_ours:10.2f} {DURATION / t_ours:12.0f} "
-              f"{err_ours:11.2e} {1.0:8.1f}")
-        keep = r.t <= IVP_HORIZON
-        t_eval = r.t[keep]
-        ref_xs = ref["x_s"][keep]
-        scale = np.max(np.abs(ref_xs))
-        err_ours = np.max(np.abs(r["x_s"][keep] - ref_xs)) / scale
-        x0 = initial_state(params)[:8]
-
-        def f(t: float, x: np.ndarray) -> np.ndarray:
-            return rhs_lumped(x, float(road.displacement(t)), p, areas[0], areas[1])
-
-        for method in ("LSODA", "Radau"):
-            chosen = None
-            for rtol in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
-                t0 = time.perf_counter()
-                # max_step: without it LSODA steps over the swell, which starts after 0.2 s of flat road
-                sol = solve_ivp(f, (0.0, t_eval[-1]), x0, method=method, t_eval=t_eval, rtol=rtol,
-                                atol=rtol * np.array([1e-2] * 3 + [1e-1] * 3 + [1e5] * 2), max_step=0.01)
-                wall = time.perf_counter() - t0
-                if not sol.success:
-                    continue
-                err = np.max(np.abs(sol.y[1] - ref_xs)) / scale
-                if err <= err_ours:
-                    chosen = (rtol, wall, err)
-                    break
-            if chosen is None:
-                print(f"{road_name:12s} {method:16s} did not reach the accuracy of ours within rtol 1e-8")
-                continue
-            rtol, wall, err = chosen
-            per_s = wall / IVP_HORIZON
-            print(f"{road_name:12s} {method + f' rtol={rtol:.0e}':16s} {1e3 * per_s * DURATION:10.1f} "
-                  f"{1 / per_s:12.1f} {err:11.2e} {per_s * DURATION / t_ours:8.0f}")
+        bench_road(road_name, params)
 
 
 if __name__ == "__main__":

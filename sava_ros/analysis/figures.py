@@ -75,9 +75,10 @@ def transmissibility_figure(transfers: Mapping[Case, Transfer], *, title: str, y
 
 
 def road_spectrum_figure(f: FloatArray, psd: FloatArray, *, title: str, band: tuple[float, float]) -> Figure:
-    """Spectrum of the white-noise road velocity (Fig. 7): flat inside the road's band."""
+    """Spectrum of the white-noise road velocity (Fig. 7): flat inside the road's band (shown to 5x the
+    analysis band's upper edge, where the road's roll-off is already many decades down)."""
     fig, ax = _axes(title)
-    keep = f > 0
+    keep = (f > 0) & (f <= 5 * band[1])
     ax.loglog(f[keep], psd[keep], color="black", linewidth=1.0, label="road velocity (Welch PSD)")
     ax.axvspan(band[0], band[1], color="grey", alpha=0.08, label=f"analysis band {band[0]:g}-{band[1]:g} Hz")
     ax.set_xlabel("frequency [Hz]")

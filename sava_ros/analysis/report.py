@@ -30,6 +30,8 @@ if TYPE_CHECKING:
 REPO_DOCS = Path(__file__).resolve().parents[2] / "docs"
 #: Sensitivity variants named in every explanation because they limit the valve switching.
 SWITCHING_VARIANTS = ("valve lag 5 ms", "control 200 Hz")
+#: A switching variant that moves a cell this many points toward the paper is named as the cause.
+SWITCHING_EFFECT_POINTS = 10.0
 
 
 def _pct(x: float) -> float:
@@ -126,19 +128,25 @@ def explain(d: Difference, rep: Reproduction) -> str:
         why = (f"The assumptions the paper omits can account for it: over the sensitivity runs this cell spans "
                f"{lo:+.1f} … {hi:+.1f} %, and *{d.closest[0]}* gives {d.closest[1]:+.1f} %. ")
     else:
-        unknown = "the swell geometry (Fig. 4 is missing) and the Lyapunov weights (the paper gives no Q)" \
-            if spec.kind is Kind.TIME else \
-            "the Lyapunov weights (the paper gives no Q) and the paper's undefined 'RMS' of a transfer function"
+        unknown = ("the Lyapunov weights (the paper gives no Q), the swell's shape beyond its height and "
+                   "length (Fig. 4 is missing)" if spec.kind is Kind.TIME else
+                   "the Lyapunov weights (the paper gives no Q), the paper's undefined band and 'RMS' of a "
+                   "transfer function") + ", or a combination of omitted values a one-at-a-time sweep does not cover"
         why = (f"No single omitted parameter of the sweep closes the gap (the cell spans {lo:+.1f} … {hi:+.1f} %; "
                f"closest *{d.closest[0]}* {d.closest[1]:+.1f} %), so it lies in what else the paper leaves "
                f"open: {unknown}. ")
-    switching = [f"*{s.variant.name}* {s.tables[d.table][d.case][0 if d.column == 'peak' else 1]:+.1f} %"
-                 for s in rep.sensitivity if s.variant.name in SWITCHING_VARIANTS and s.error is None
-                 and d.table in s.tables]
+    j = 0 if d.column == "peak" else 1
+    slow = {s.variant.name: s.tables[d.table][d.case][j] for s in rep.sensitivity
+            if s.variant.name in SWITCHING_VARIANTS and s.error is None and d.table in s.tables}
+    switching = [f"*{name}* {value:+.1f} %" for name, value in slow.items()]
+    gain = max((abs(d.ours - d.paper) - abs(v - d.paper) for v in slow.values()), default=0.0)
+    if gain >= SWITCHING_EFFECT_POINTS:
+        switching.append(f"slower switching closes {gain:.0f} points of the gap, so the valve switching "
+                         "transients (pressure steps of the stiff oil column) shape this cell")
     seed = "" if d.seed_delta is None else \
         f"Another white-noise seed moves this cell by {d.seed_delta:+.1f} points (statistical spread). "
     valves = (f"The valves switch {d.switching[0]:.0f}/s (seat) and {d.switching[1]:.0f}/s (suspension) "
-              "in this run" + (f"; with slower switching: {', '.join(switching)}." if switching else "."))
+              "in this run" + (f"; with slower switching: {'; '.join(switching)}." if switching else "."))
     return head + why + seed + valves
 
 

@@ -36,7 +36,7 @@ class ControlError(SavaError, ValueError):
     """A controller cannot be built or was given an input it cannot use."""
 
 
-class CommandRejected(SavaError, ValueError):
+class CommandRejectedError(SavaError, ValueError):
     """A valve command failed the safety checks (non-finite, wrong length)."""
 
 

@@ -15,6 +15,7 @@ from sava_ros.control import laws as L
 from sava_ros.control.base import Case, LawController
 from sava_ros.errors import ControlError
 from sava_ros.models.params import PlantParams
+from sava_ros.models.sava import supported_body
 
 
 class OnOffSkyhook(LawController):
@@ -43,13 +44,10 @@ class ClippedSkyhook(LawController):
 
     def __init__(self, params: PlantParams, case: Case | str | int = Case.BOTH, *,
                  c_sky: tuple[float, float] | None = None) -> None:
-        if c_sky is None:
-            from sava_ros.models.sava import supported_body
-
-            c_sky = tuple(2.0 * 2.0 * math.sqrt(m * k) for m, k in supported_body(params))  # type: ignore[assignment]
-        if len(c_sky) != 2 or not all(math.isfinite(c) and c > 0 for c in c_sky):
+        gains = [2.0 * 2.0 * math.sqrt(m * k) for m, k in supported_body(params)] if c_sky is None else list(c_sky)
+        if len(gains) != 2 or not all(math.isfinite(c) and c > 0 for c in gains):
             raise ControlError(f"c_sky must be two positive damping values [N s/m], got {c_sky!r}")
-        self.c_sky = (float(c_sky[0]), float(c_sky[1]))
+        self.c_sky = (float(gains[0]), float(gains[1]))
         super().__init__(params, case)
 
     def _extra_gains(self) -> np.ndarray:

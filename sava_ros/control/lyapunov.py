@@ -57,7 +57,7 @@ def state_scales(params: PlantParams) -> np.ndarray:
     return s
 
 
-def lyapunov_matrix(params: PlantParams, weights: Sequence[float]) -> np.ndarray:
+def lyapunov_matrix(params: PlantParams, weights: Sequence[float] | np.ndarray) -> np.ndarray:
     """Q (unscaled, n_paper x n_paper), SPD, solving A^T Q + Q A = -S^-1 diag(w) S^-1 of the passive
     linearisation."""
     lay = layout_for(params.model)
@@ -127,7 +127,7 @@ class LyapunovBistate(LawController):
     law = L.LAW_LYAPUNOV
 
     def __init__(self, params: PlantParams, case: Case | str | int = Case.BOTH, *,
-                 weights: Sequence[float] | None = None, gains: LyapunovGains | None = None) -> None:
+                 weights: Sequence[float] | np.ndarray | None = None, gains: LyapunovGains | None = None) -> None:
         lay = layout_for(params.model)
         if weights is None:
             weights = (gains or default_gains()).for_layout(lay)

@@ -6,7 +6,7 @@ with ``compute(t, x)`` runs in a Python loop over the same stepping kernel. Both
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -16,20 +16,13 @@ from sava_ros.control.base import Controller, FixedValves
 from sava_ros.errors import SimulationError
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams
+from sava_ros.road.base import RoadProfile
 from sava_ros.sim import kernels as K
 from sava_ros.sim.result import SimResult
 from sava_ros.sim.step import advance, body_velocities, initial_state, pack
 
 #: Control periods per compiled chunk (one progress-bar tick).
 CHUNK = 1000
-
-
-class RoadLike(Protocol):
-    name: str
-
-    def displacement(self, t: Any) -> np.ndarray: ...
-
-    def velocity(self, t: Any) -> np.ndarray: ...
 
 
 @njit(cache=True)
@@ -56,13 +49,13 @@ def _run_compiled(x: np.ndarray, road: np.ndarray, p: np.ndarray, g: np.ndarray,
     return True
 
 
-def road_samples(road: RoadLike, t: np.ndarray) -> np.ndarray:
+def road_samples(road: RoadProfile, t: np.ndarray) -> np.ndarray:
     """(N, 2) array of (x_d, x'_d) at the control instants."""
     return np.column_stack([np.asarray(road.displacement(t), dtype=float),
                             np.asarray(road.velocity(t), dtype=float)])
 
 
-def simulate(params: PlantParams, road: RoadLike, controller: Controller | None = None, *,
+def simulate(params: PlantParams, road: RoadProfile, controller: Controller | None = None, *,
              duration: float, x0: np.ndarray | None = None, progress: bool = False,
              meta: dict[str, Any] | None = None) -> SimResult:
     """Simulate ``duration`` seconds; the controller (default: valves fixed passive) runs each period."""

@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from sava_ros.errors import CommandRejected, SimulationError
+from sava_ros.errors import CommandRejectedError, SimulationError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, StateLayout, layout_for
 from sava_ros.models.params import OrificeLaw, PlantParams
@@ -86,9 +86,9 @@ def validate_command(valve_areas: Sequence[float] | np.ndarray, params: PlantPar
     """Clamp a valve command to [A_vmin, A_vmax]; reject non-finite or wrong-length commands."""
     a = np.asarray(valve_areas, dtype=float)
     if a.shape != (2,):
-        raise CommandRejected(f"valve command must have 2 areas (seat, suspension), got shape {a.shape}")
+        raise CommandRejectedError(f"valve command must have 2 areas (seat, suspension), got shape {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise CommandRejected(f"valve command has a non-finite area: {a.tolist()}")
+        raise CommandRejectedError(f"valve command has a non-finite area: {a.tolist()}")
     lim = hyd.area_limits(params)
     return np.clip(a, lim[:, 0], lim[:, 1])
 

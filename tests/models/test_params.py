@@ -65,7 +65,7 @@ def test_yaml_subset_and_errors(tmp_path) -> None:
         load_params(bad_val)
     bad_type = tmp_path / "t.yaml"
     bad_type.write_text("vehicle:\n  m_s: heavy\n")
-    with pytest.raises(ParameterError, match="vehicle.m_s"):
+    with pytest.raises(ParameterError, match=r"vehicle\.m_s"):
         load_params(bad_type)
     with pytest.raises(ConfigFileError, match="not found"):
         load_params(tmp_path / "missing.yaml")

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
 
 from sava_ros.control.base import FixedValves
-from sava_ros.errors import CommandRejected, SimulationError
+from sava_ros.errors import CommandRejectedError, SimulationError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import layout_for
 from sava_ros.models.linear import linear_model
@@ -145,7 +146,7 @@ def free_decay_ratios(p: PlantParams, velocities: dict[str, float], stroke: str,
     w = np.sqrt(stiffness / mass)
     V0 = p.integration.linearisation_velocity
     out = []
-    for k0, k1 in zip(peaks[:3], peaks[1:4], strict=False):
+    for k0, k1 in itertools.pairwise(peaks[:4]):
         dE = 0.5 * stiffness * (y[k0] ** 2 - y[k1] ** 2)
         X = np.sqrt(ay[k0] * ay[k1])
         out.append(dE / (np.pi * mass * w**2 * X**2) * V0 / (w * X))
@@ -218,10 +219,10 @@ def test_command_checks() -> None:
     lo, hi = p.sava_seat.A_vmin, p.sava_suspension.A_vmax
     np.testing.assert_array_equal(validate_command([0.0, 1.0], p), [lo, hi])
     for bad in ([np.nan, 1e-6], [np.inf, 1e-6], [1e-6], [1e-6, 1e-6, 1e-6]):
-        with pytest.raises(CommandRejected):
+        with pytest.raises(CommandRejectedError):
             validate_command(bad, p)
     x = initial_state(p)
-    with pytest.raises(CommandRejected):
+    with pytest.raises(CommandRejectedError):
         advance(x, [np.nan, 1e-6], (0.0, 0.0), p)
 
 

@@ -5,9 +5,12 @@ The CLI and the benchmark call :func:`reproduce`; everything it does is in the p
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from tqdm import tqdm
 
 from sava_ros.analysis.experiments import ExperimentConfig, RunKey, plan, run_experiments
 from sava_ros.analysis.report import prepare_out, write_outputs
@@ -33,7 +36,7 @@ def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False,
     keys = plan(config.controllers)
     variants = VARIANTS if sensitivity else ()
     total = len(keys) + count_runs(variants)
-    bar = _bar(total, progress)
+    bar = tqdm(total=total, unit="run", desc="reproduce", file=sys.stderr, disable=not progress)
 
     def tick(_key: RunKey) -> None:
         bar.update(1)
@@ -46,21 +49,3 @@ def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False,
     rep = summarise(res, sens)
     paths = write_outputs(rep, out)
     return Outcome(rep, paths, total, time.perf_counter() - start)
-
-
-class _NoBar:
-    def update(self, n: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _bar(total: int, enabled: bool) -> _NoBar:
-    if not enabled:
-        return _NoBar()
-    import sys
-
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="run", desc="reproduce", file=sys.stderr)  # type: ignore[return-value]

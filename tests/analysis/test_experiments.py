@@ -26,16 +26,16 @@ from sava_ros.control.registry import CONTROLLERS
 from sava_ros.errors import ParameterError
 from sava_ros.models.layout import ModelKind
 
-#: White-noise record of the behaviour tests [s].
-SHORT_NOISE = 20.0
+from .conftest import SHORT_NOISE
+
 SWELL_TABLES = [t for t in TABLES if t.road is Road.SWELL]
 #: A reduction must exceed this to count as a reduction (percent): rounding of the reported 0.1 %.
 REDUCES = 0.05
 
 
 @pytest.fixture(scope="module")
-def grid() -> ExperimentResults:
-    return run_experiments(ExperimentConfig(noise_duration=SHORT_NOISE))
+def grid(short_grid: ExperimentResults) -> ExperimentResults:
+    return short_grid
 
 
 def test_plan_covers_the_grid_once() -> None:

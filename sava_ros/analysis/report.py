@@ -158,7 +158,7 @@ def _assumptions() -> list[str]:
         obj = getattr(p, group)
         for f in dataclasses.fields(obj):
             if f.metadata.get("source") == "assumed":
-                lines.append(f"- `{group}.{f.name}` = {getattr(obj, f.name):g} {f.metadata['unit']}: "
+                lines.append(f"- `{group}.{f.name}` = {getattr(obj, f.name):.4g} {f.metadata['unit']}: "
                              f"{f.metadata['doc']}")
     sw = RideSwell()
     lines.append(f"- ride swell (Fig. 4 missing): (1 - cos) bump, height {sw.height:g} m, length {sw.length:g} m, "

@@ -102,3 +102,10 @@ def test_config_rejects_bad_values() -> None:
         ExperimentConfig(swell_duration=1.0)  # shorter than the 0-4 s window
     with pytest.raises(ParameterError):
         ExperimentConfig(controllers=("no-such",))
+
+
+@pytest.mark.parametrize("spec", TABLES, ids=lambda s: f"table{s.number}")
+def test_case_1_against_itself_reduces_nothing(grid: ExperimentResults, spec) -> None:
+    base = grid.get(spec.model, spec.road, PAPER_CONTROLLER, Case.PASSIVE)
+    table = compute_table(spec, dict.fromkeys(Case, base), grid.config.metrics)
+    assert all(red == (0.0, 0.0) for red in table.reductions().values())

@@ -8,7 +8,8 @@ Message layouts (all ``sensor_msgs/msg/JointState``, so any Jazzy install can ta
 
 - ``/sava/road``: one entry ``road``: position = road displacement x_d [m], velocity = x'_d [m/s].
 - ``/sava/state``: one entry per body (position [m], velocity [m/s], effort = absolute acceleration
-  [m/s^2]), per actuator ``sava_seat``/``sava_suspension`` (position = stroke [m], velocity = relative
+  [m/s^2]; NaN for TEST 2's massless seat node),
+  per actuator ``sava_seat``/``sava_suspension`` (position = stroke [m], velocity = relative
   velocity [m/s], effort = differential pressure dP [Pa]) and per valve ``valve_seat``/``valve_suspension``
   (position = actual orifice area [m^2]). Stamp = the plant's time of the state.
 - ``/sava/valve_cmd``: entries ``valve_seat``, ``valve_suspension``, position = commanded area [m^2];
@@ -22,6 +23,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Literal
+
+import numpy as np
+
+from sava_ros.models.layout import StateLayout, layout_for
+from sava_ros.models.params import PlantParams
 
 NS_PER_S = 1_000_000_000
 
@@ -98,3 +104,87 @@ ALL_TOPICS: tuple[Topic, ...] = (ROAD, STATE, VALVE_CMD, CLOCK, DIAGNOSTICS, EST
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}
 
 ROAD_ENTRY = "road"
+
+# --- /sava/state, /sava/road and /sava/valve_cmd entry layouts (pure: arrays in, arrays out) -------------
+
+VALVE_ENTRIES: tuple[str, str] = ("valve_seat", "valve_suspension")
+ACTUATOR_ENTRIES: tuple[str, str] = ("sava_seat", "sava_suspension")
+
+
+@dataclass(frozen=True)
+class JointArrays:
+    """The four parallel arrays of a JointState message, plus its stamp."""
+
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    stamp_ns: int
+
+
+def state_names(layout: StateLayout) -> tuple[str, ...]:
+    """Entry names of /sava/state for a model: bodies, then actuators, then valves."""
+    return (*layout.body_names, *ACTUATOR_ENTRIES, *VALVE_ENTRIES)
+
+
+def pack_state(params: PlantParams, x: np.ndarray, road: tuple[float, float], stamp_ns: int) -> JointArrays:
+    """The /sava/state arrays of state ``x`` with road sample (x_d, x'_d) (needed for the accelerations)."""
+    from sava_ros.sim.step import body_kinematics  # the kernels' own force functions (import: no cycle)
+
+    lay = layout_for(params.model)
+    pos_b, vel_b, acc_b = body_kinematics(params, x, road[0])
+    s1, s2 = pos_b[lay.body_names.index("seat")] - pos_b[lay.body_names.index("sprung")], \
+        pos_b[lay.body_names.index("sprung")] - pos_b[lay.body_names.index("unsprung")]
+    v_seat, v_sprung, v_unsprung = (vel_b[lay.body_names.index(b)] for b in ("seat", "sprung", "unsprung"))
+    position = np.concatenate([pos_b, [s1, s2], [x[lay.av1], x[lay.av2]]])
+    velocity = np.concatenate([vel_b, [v_seat - v_sprung, v_sprung - v_unsprung], [0.0, 0.0]])
+    effort = np.concatenate([acc_b, [x[lay.dp1], x[lay.dp2]], [0.0, 0.0]])
+    return JointArrays(state_names(lay), position, velocity, effort, stamp_ns)
+
+
+def unpack_state(layout: StateLayout, msg: JointArrays) -> np.ndarray:
+    """State vector from /sava/state arrays, by entry name (order and extra entries do not matter).
+
+    Raises KeyError naming the first missing entry.
+    """
+    index = {n: k for k, n in enumerate(msg.names)}
+    x = np.zeros(layout.size)
+    for body, ip, iv in layout.bodies:
+        k = index[body]
+        x[ip] = msg.position[k]
+        if iv is not None:
+            x[iv] = msg.velocity[k]
+    x[layout.dp1] = msg.effort[index[ACTUATOR_ENTRIES[0]]]
+    x[layout.dp2] = msg.effort[index[ACTUATOR_ENTRIES[1]]]
+    x[layout.av1] = msg.position[index[VALVE_ENTRIES[0]]]
+    x[layout.av2] = msg.position[index[VALVE_ENTRIES[1]]]
+    return x
+
+
+def pack_command(areas: np.ndarray, stamp_ns: int) -> JointArrays:
+    """/sava/valve_cmd arrays: commanded areas [m^2] (seat, suspension), stamped with the answered state."""
+    a = np.asarray(areas, dtype=float)
+    return JointArrays(VALVE_ENTRIES, a.copy(), np.zeros(0), np.zeros(0), stamp_ns)
+
+
+def unpack_command(msg: JointArrays) -> np.ndarray:
+    """Areas (seat, suspension) from /sava/valve_cmd by entry name; NaN for a missing entry so that the
+    safety layer rejects it (a command is never silently completed)."""
+    index = {n: k for k, n in enumerate(msg.names)}
+    out = np.full(2, np.nan)
+    for i, name in enumerate(VALVE_ENTRIES):
+        k = index.get(name)
+        if k is not None and k < len(msg.position):
+            out[i] = msg.position[k]
+    if len(msg.names) != len(msg.position):
+        out[:] = np.nan
+    return out
+
+
+def pack_road(sample: tuple[float, float], stamp_ns: int) -> JointArrays:
+    return JointArrays((ROAD_ENTRY,), np.array([sample[0]]), np.array([sample[1]]), np.zeros(0), stamp_ns)
+
+
+def unpack_road(msg: JointArrays) -> tuple[float, float]:
+    k = msg.names.index(ROAD_ENTRY)
+    return (float(msg.position[k]), float(msg.velocity[k]))

@@ -162,3 +162,26 @@ def advance_iso(x: np.ndarray, cmd1: float, cmd2: float, xd0: float, vd0: float,
         x[I_XA] += h * va
         x[I_XS] += h * x[I_VS]
         x[I_XU] += h * x[I_VU]
+
+
+@njit(cache=True)
+def body_kinematics(x: np.ndarray, xd: float, p: np.ndarray, iso: bool, pos: np.ndarray, vel: np.ndarray,
+                    acc: np.ndarray) -> None:
+    """Position, velocity and absolute acceleration of every body in layout order into the arrays
+    (TEST 1: seat, sprung, unsprung; TEST 2: human_upper, human_lower, seat, sprung, unsprung).
+
+    TEST 2's seat node is massless: its acceleration is NaN. (Differentiating Eq. 15 would need the
+    pressure rate, which evaluated on the stiff numerical state is dominated by integration error.)
+    """
+    a = np.empty(4)
+    if iso:
+        iso_accelerations(x, xd, p, a)
+        pos[0], pos[1], pos[2], pos[3], pos[4] = x[I_XH], x[I_XB], x[I_XA], x[I_XS], x[I_XU]
+        vel[0], vel[1], vel[2], vel[3], vel[4] = x[I_VH], x[I_VB], iso_seat_velocity(x, p), x[I_VS], x[I_VU]
+        acc[0], acc[1], acc[3], acc[4] = a[0], a[1], a[2], a[3]
+        acc[2] = np.nan
+    else:
+        lumped_accelerations(x, xd, p, a)
+        pos[0], pos[1], pos[2] = x[L_XA], x[L_XS], x[L_XU]
+        vel[0], vel[1], vel[2] = x[L_VA], x[L_VS], x[L_VU]
+        acc[0], acc[1], acc[2] = a[0], a[1], a[2]

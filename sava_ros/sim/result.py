@@ -16,7 +16,7 @@ from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, StateLayout, layout_for
 from sava_ros.models.params import PlantParams, from_dict, to_dict
 from sava_ros.sim import kernels as K
-from sava_ros.sim.step import body_velocities, pack
+from sava_ros.sim.step import pack
 
 #: Units of the derived columns.
 DERIVED_UNITS: dict[str, str] = {
@@ -27,21 +27,20 @@ DERIVED_UNITS: dict[str, str] = {
 }
 
 
+#: Column suffix of each body: a_<suffix> is its absolute acceleration.
+BODY_SUFFIX: dict[str, str] = {"seat": "a", "sprung": "s", "unsprung": "u", "human_upper": "h", "human_lower": "b"}
+
+
 @njit(cache=True)
-def _derive(x: np.ndarray, xd: np.ndarray, p: np.ndarray, iso: bool, acc: np.ndarray,
-            vel: np.ndarray) -> None:
-    """Accelerations and body velocities for every row (the kernels' own force functions)."""
-    a = np.empty(4)
-    v = np.empty(3)
+def _derive(x: np.ndarray, xd: np.ndarray, p: np.ndarray, iso: bool, acc: np.ndarray, vel: np.ndarray) -> None:
+    """Body velocities and accelerations of every row (the kernels' own force functions)."""
+    nb = acc.shape[1]
+    pos_k, vel_k, acc_k = np.empty(nb), np.empty(nb), np.empty(nb)
     for k in range(x.shape[0]):
-        if iso:
-            K.iso_accelerations(x[k], xd[k], p, a)
-            acc[k, 0], acc[k, 1], acc[k, 2], acc[k, 3] = a[0], a[1], a[2], a[3]
-        else:
-            K.lumped_accelerations(x[k], xd[k], p, a)
-            acc[k, 0], acc[k, 1], acc[k, 2] = a[0], a[1], a[2]
-        body_velocities(x[k], p, iso, v)
-        vel[k, 0], vel[k, 1], vel[k, 2] = v[0], v[1], v[2]
+        K.body_kinematics(x[k], xd[k], p, iso, pos_k, vel_k, acc_k)
+        for j in range(nb):
+            acc[k, j] = acc_k[j]
+            vel[k, j] = vel_k[j]
 
 
 @dataclass(frozen=True)
@@ -64,21 +63,22 @@ class SimResult:
     def _derived(self) -> dict[str, np.ndarray]:
         lay = self.layout
         iso = self.params.model is ModelKind.ISO
-        n = len(self.t)
-        acc = np.zeros((n, 4))
-        vel = np.zeros((n, 3))
+        nb = len(lay.bodies)
+        acc = np.zeros((len(self.t), nb))
+        vel = np.zeros((len(self.t), nb))
         _derive(np.ascontiguousarray(self.x), np.ascontiguousarray(self.road[:, 0]), pack(self.params),
                 iso, acc, vel)
-        col = self.x.__getitem__
-        xa, xs, xu = col((slice(None), lay.index("x_a"))), col((slice(None), lay.index("x_s"))), \
-            col((slice(None), lay.index("x_u")))
         d: dict[str, np.ndarray] = {"t": self.t, "x_d": self.road[:, 0], "v_d": self.road[:, 1],
                                     "cmd1": self.cmd[:, 0], "cmd2": self.cmd[:, 1]}
+        for j, body in enumerate(lay.body_names):
+            d[f"a_{BODY_SUFFIX[body]}"] = acc[:, j]
+        v = {b: vel[:, j] for j, b in enumerate(lay.body_names)}
         if iso:
-            d.update(a_h=acc[:, 0], a_b=acc[:, 1], a_s=acc[:, 2], a_u=acc[:, 3], v_a=vel[:, 0])
-        else:
-            d.update(a_a=acc[:, 0], a_s=acc[:, 1], a_u=acc[:, 2])
-        d.update(stroke1=xa - xs, stroke2=xs - xu, vrel1=vel[:, 0] - vel[:, 1], vrel2=vel[:, 1] - vel[:, 2])
+            # the massless seat node: acceleration by central differences of Eq. (15)'s velocity
+            d["v_a"] = v["seat"]
+            d["a_a"] = np.gradient(v["seat"], self.t) if len(self.t) > 1 else np.zeros(len(self.t))
+        xa, xs, xu = (self.x[:, lay.index(n)] for n in ("x_a", "x_s", "x_u"))
+        d.update(stroke1=xa - xs, stroke2=xs - xu, vrel1=v["seat"] - v["sprung"], vrel2=v["sprung"] - v["unsprung"])
         for i, sv in enumerate(self.params.savas, start=1):
             dp = self.x[:, lay.index(f"dP{i}")]
             d[f"F{i}"] = sv.A_p * dp

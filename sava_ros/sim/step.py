@@ -134,3 +134,13 @@ class Plant:
         self.x = advance(self.x, valve_areas, road, self.params)
         self.step_index += 1
         return self.x
+
+
+def body_kinematics(params: PlantParams, x: np.ndarray, xd: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positions, velocities, absolute accelerations) of the bodies in layout order (see
+    ``StateLayout.bodies``); ``xd`` is the road displacement at the same instant."""
+    n = len(layout_for(params.model).bodies)
+    pos, vel, acc = np.empty(n), np.empty(n), np.empty(n)
+    K.body_kinematics(np.asarray(x, dtype=float), float(xd), pack(params), params.model is ModelKind.ISO,
+                      pos, vel, acc)
+    return pos, vel, acc

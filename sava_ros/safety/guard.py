@@ -1,0 +1,111 @@
+"""Every valve command passes here before it reaches a valve (simulated or real).
+
+- A non-finite or wrong-length command is rejected and counted by reason; a valid one is clamped to
+  [A_vmin, A_vmax] (:func:`sava_ros.sim.step.validate_command`, the single implementation).
+- Watchdog: when no valid command has arrived for ``command_timeout`` seconds the valves go to the
+  fail-safe opening (default: the passive opening, which is the tuned passive design), and return to the
+  commanded areas as soon as valid commands come back. Unlike a forward-command controller, a command is
+  never held forever.
+- Emergency stop: forces the fail-safe opening until it is reset.
+
+Times are seconds on whatever clock the owner uses (sim time in lockstep, wall time on hardware).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+from sava_ros.errors import CommandRejectedError, ParameterError
+from sava_ros.models import sava as hyd
+from sava_ros.models.params import PlantParams
+from sava_ros.sim.step import validate_command
+
+
+class GuardState(StrEnum):
+    WAITING = "waiting"  # no valid command yet: fail-safe
+    OK = "ok"
+    TIMEOUT = "timeout"  # watchdog fired: fail-safe
+    ESTOP = "estop"  # emergency stop: fail-safe until reset
+
+
+@dataclass(frozen=True)
+class GuardStatus:
+    state: GuardState
+    accepted: int
+    rejected: dict[str, int] = field(default_factory=dict)
+    clamped: int = 0
+    timeouts: int = 0
+    last_reason: str = ""
+    command_age: float = float("inf")  # s since the last valid command
+
+
+class CommandGuard:
+    """Checks, clamps, times out and e-stops valve commands (see the module doc)."""
+
+    def __init__(self, params: PlantParams, *, command_timeout: float,
+                 failsafe_areas: Sequence[float] | None = None) -> None:
+        if not command_timeout > 0:
+            raise ParameterError("command_timeout", f"must be > 0 s, got {command_timeout!r}")
+        self.params = params
+        self.command_timeout = float(command_timeout)
+        fs = hyd.passive_areas(params) if failsafe_areas is None else failsafe_areas
+        try:
+            self.failsafe = validate_command(fs, params)
+        except CommandRejectedError as err:
+            raise ParameterError("failsafe_areas", str(err)) from err
+        self._areas = self.failsafe.copy()
+        self._last_valid_t: float | None = None
+        self._estop = False
+        self._accepted = 0
+        self._clamped = 0
+        self._timeouts = 0
+        self._rejected: Counter[str] = Counter()
+        self._last_reason = ""
+        self._timed_out = False
+
+    def submit(self, areas: Sequence[float] | np.ndarray, t: float) -> bool:
+        """Offer a command at time ``t``; returns whether it was accepted (possibly clamped)."""
+        try:
+            clamped = validate_command(areas, self.params)
+        except CommandRejectedError as err:
+            reason = "wrong length" if "must have 2" in str(err) else "non-finite"
+            self._rejected[reason] += 1
+            self._last_reason = str(err)
+            return False
+        if not np.array_equal(clamped, np.asarray(areas, dtype=float)):
+            self._clamped += 1
+        self._areas = clamped
+        self._last_valid_t = t
+        self._accepted += 1
+        return True
+
+    def state(self, t: float) -> GuardState:
+        if self._estop:
+            return GuardState.ESTOP
+        if self._last_valid_t is None:
+            return GuardState.WAITING
+        if t - self._last_valid_t > self.command_timeout:
+            return GuardState.TIMEOUT
+        return GuardState.OK
+
+    def output(self, t: float) -> np.ndarray:
+        """The areas the valves must have at time ``t`` (a copy)."""
+        st = self.state(t)
+        if st is GuardState.TIMEOUT and not self._timed_out:
+            self._timeouts += 1
+        self._timed_out = st is GuardState.TIMEOUT
+        return (self._areas if st is GuardState.OK else self.failsafe).copy()
+
+    def estop(self, active: bool) -> None:
+        self._estop = bool(active)
+
+    def status(self, t: float) -> GuardStatus:
+        age = float("inf") if self._last_valid_t is None else t - self._last_valid_t
+        return GuardStatus(state=self.state(t), accepted=self._accepted, rejected=dict(self._rejected),
+                           clamped=self._clamped, timeouts=self._timeouts, last_reason=self._last_reason,
+                           command_age=age)

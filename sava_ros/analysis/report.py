@@ -30,6 +30,8 @@ if TYPE_CHECKING:
 REPO_DOCS = Path(__file__).resolve().parents[2] / "docs"
 #: Sensitivity variants named in every explanation because they limit the valve switching.
 SWITCHING_VARIANTS = ("valve lag 5 ms", "control 200 Hz")
+#: A reduction must exceed this [%] to count (it must not print as +0.0 in the 0.1 % rounding).
+MIN_REDUCTION = 0.05
 #: A switching variant that moves a cell this many points toward the paper is named as the cause.
 SWITCHING_EFFECT_POINTS = 10.0
 
@@ -112,7 +114,7 @@ def swell_checks(rep: Reproduction) -> list[tuple[int, str, bool]]:
         red = rep.tables[spec.number].reductions()
         for j, col in enumerate(("peak", "RMS")):
             out.append((spec.number, f"{col}: cases 2, 3 reduce ({red[2][j]:+.1f}, {red[3][j]:+.1f} %)",
-                        red[2][j] > 0 and red[3][j] > 0))
+                        red[2][j] > MIN_REDUCTION and red[3][j] > MIN_REDUCTION))
             out.append((spec.number, f"{col}: case 4 largest ({red[4][j]:+.1f} vs {red[2][j]:+.1f}, "
                         f"{red[3][j]:+.1f} %)", red[4][j] > max(red[2][j], red[3][j])))
     return out
@@ -178,7 +180,8 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
     """The full report.md text."""
     cfg, m = rep.config, rep.config.metrics
     gains = default_gains()
-    source = DEFAULT_GAINS_FILE.name if DEFAULT_GAINS_FILE.exists() else "unit weights (no tuned gain file)"
+    source = f"sava_ros/data/{DEFAULT_GAINS_FILE.name}" if DEFAULT_GAINS_FILE.exists() else \
+        f"built-in defaults (no sava_ros/data/{DEFAULT_GAINS_FILE.name})"
     md = ["# sava reproduce: Mo, Sunwoo & Patten, SAVA seat/suspension control, Tables 2-9", "",
           f"Seed {cfg.seed}; speed {cfg.speed_kmh:g} km/h; swell runs {cfg.swell_duration:g} s (peak/RMS window "
           f"{m.window[0]:g}-{m.window[1]:g} s); white-noise runs {cfg.noise_duration:g} s; H1 bins "
@@ -187,6 +190,7 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
           "100 (1 - case / case 1) in percent; positive = better than the passive design.",
           "", f"Experiment definitions: {_link(out, 'experiments.md')}; model and assumptions: "
           f"{_link(out, 'model.md')}.", ""]
+    md += ["## Summary: peak/RMS reduction [%] against case 1", "", T.summary_table(rep.tables), ""]
     md += ["## Must-hold checks", ""]
     for number, text, ok in swell_checks(rep):
         md.append(f"- {'PASS' if ok else 'FAIL'} Table {number} {text}")

@@ -38,6 +38,19 @@ def paper_table(table: TableResult) -> str:
     return markdown_table(header, rows)
 
 
+def summary_table(tables: dict[int, TableResult]) -> str:
+    """All of Tables 2-9 in one table: paper and ours, peak/RMS reduction [%] of cases 2, 3, 4."""
+    rows = []
+    for n, t in tables.items():
+        red = t.reductions()
+        rows.append([f"Table {n}", t.spec.model.value, t.spec.road.value, f"`{t.spec.column}`",
+                     *[f"{t.spec.paper[c][0]}/{t.spec.paper[c][1]}" for c in (2, 3, 4)],
+                     *[f"{red[c][0]:+.1f}/{red[c][1]:+.1f}" for c in (2, 3, 4)]])
+    header = ["table", "model", "road", "signal", "paper c2", "paper c3", "paper c4", "ours c2", "ours c3",
+              "ours c4"]
+    return markdown_table(header, rows, numeric_from=4)
+
+
 def comfort_table(rows: Sequence[ComfortRow]) -> str:
     """ISO 2631-1 Wk RMS and VDV per model, road, signal and case, with the reduction against case 1."""
     body = [[r.model.value, r.road.value, r.column, str(r.case.number), f"{r.comfort.wk_rms:.4f}",

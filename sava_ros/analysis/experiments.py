@@ -151,8 +151,7 @@ def run_experiments(config: ExperimentConfig, keys: Sequence[RunKey] | None = No
         p = plant[key.model]
         controller = make_controller(PAPER_CONTROLLER if key.controller == BASELINE else key.controller, p,
                                      key.case)
-        # RoadProfile.name is a read-only property, simulate's RoadLike asks for an attribute: same thing.
-        runs[key] = simulate(p, roads[key.road], controller, duration=config.duration(key.road),  # type: ignore[arg-type]
+        runs[key] = simulate(p, roads[key.road], controller, duration=config.duration(key.road),
                              meta={"seed": config.seed, "speed_kmh": config.speed_kmh,
                                    "experiment_controller": key.controller})
         if on_run is not None:

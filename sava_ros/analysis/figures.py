@@ -66,7 +66,7 @@ def transmissibility_figure(transfers: Mapping[Case, Transfer], *, title: str, y
     lo, hi = band
     for case, tr in transfers.items():
         keep = (tr.f >= lo / 2) & (tr.f <= 1.5 * hi)
-        ax.loglog(tr.f[keep], tr.magnitude[keep], linewidth=1.0, **CASE_STYLE[case])  # type: ignore[arg-type]
+        ax.loglog(tr.f[keep], tr.magnitude[keep], linewidth=1.0, **CASE_STYLE[case])
     ax.axvspan(lo, hi, color="grey", alpha=0.08, label=f"analysis band {lo:g}-{hi:g} Hz")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel(ylabel)

@@ -99,15 +99,22 @@ def sample_rate(result: SimResult) -> float:
     return 1.0 / mean
 
 
-def windowed(result: SimResult, column: str, window: tuple[float, float] | None = None) -> FloatArray:
-    """Samples of ``column`` with t0 <= t <= t1 (the whole record without a window)."""
-    y = np.asarray(result[column], dtype=np.float64)
-    if window is None:
-        return y
-    mask = (result.t >= window[0]) & (result.t <= window[1])
+def window_mask(result: SimResult, window: tuple[float, float]) -> NDArray[np.bool_]:
+    """Samples with t0 <= t - t_first <= t1: the window is relative to the record's first sample, so a
+    recording whose clock does not start at 0 (a bag) is windowed like a simulation."""
+    t = np.asarray(result.t, dtype=np.float64)
+    rel = t - t[0]
+    mask = (rel >= window[0]) & (rel <= window[1])
     if not np.any(mask):
-        raise ParameterError("window", f"no samples of the result in [{window[0]}, {window[1]}] s")
-    return y[mask]
+        raise ParameterError("window", f"no samples of the result in [{window[0]}, {window[1]}] s "
+                                       "after its first sample")
+    return mask
+
+
+def windowed(result: SimResult, column: str, window: tuple[float, float] | None = None) -> FloatArray:
+    """Samples of ``column`` inside ``window`` [s] (see :func:`window_mask`; None = the whole record)."""
+    y = np.asarray(result[column], dtype=np.float64)
+    return y if window is None else y[window_mask(result, window)]
 
 
 def time_metric(result: SimResult, column: str, window: tuple[float, float] | None = None) -> PeakRms:
@@ -205,10 +212,7 @@ def comfort(result: SimResult, column: str, window: tuple[float, float] | None =
         return Comfort(wk_rms=iso2631.weighted_rms(a, fs, "Wk"), vdv=iso2631.vdv(a, fs, "Wk"))
     # Weight the whole record first (a meter running from the start), then keep the window, so the
     # filter's start-up transient does not land inside the window. ISO 2631-1 Eqs. (1) and (9).
-    aw = iso2631.weight(result[column], fs, "Wk")
-    inside = aw[(result.t >= window[0]) & (result.t <= window[1])]
-    if inside.size == 0:
-        raise ParameterError("window", f"no samples of the result in [{window[0]}, {window[1]}] s")
+    inside = iso2631.weight(result[column], fs, "Wk")[window_mask(result, window)]
     return Comfort(wk_rms=float(np.sqrt(np.mean(inside**2))), vdv=float((np.sum(inside**4) / fs) ** 0.25))
 
 

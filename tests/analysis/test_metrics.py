@@ -75,6 +75,15 @@ def test_time_window_selects_samples() -> None:
         time_metric(r, "stroke1", (10.0, 11.0))
 
 
+def test_window_is_relative_to_the_first_sample() -> None:
+    """A recording whose clock starts late (a bag) is windowed like a simulation starting at 0."""
+    t = np.arange(int(4 * FS)) / FS
+    r = hand_result(t.size, x_a=np.where(t >= 2.0, 0.01, 0.0))
+    late = SimResult(params=r.params, t=r.t + 1.7e3, x=r.x, cmd=r.cmd, road=r.road)
+    for window in ((0.0, 1.9), (2.0, 3.0), (0.0, 4.0)):
+        assert time_metric(late, "stroke1", window) == time_metric(r, "stroke1", window)
+
+
 def test_h1_of_pure_gain_is_the_gain() -> None:
     gain = 0.37
     v = np.random.default_rng(1).standard_normal(int(20 * FS))

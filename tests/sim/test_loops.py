@@ -1,0 +1,80 @@
+"""The node logic without ROS: lockstep sequencing equals the offline simulator; watchdog; staleness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sava_ros.contract import ns_from_s, unpack_state
+from sava_ros.control import make_controller
+from sava_ros.errors import ParameterError
+from sava_ros.models import sava as hyd
+from sava_ros.models.params import PlantParams
+from sava_ros.road import make_road
+from sava_ros.safety import GuardState
+from sava_ros.sim.loops import ControllerLoop, LatencyStats, Mode, PlantLoop
+from sava_ros.sim.simulate import simulate
+
+
+@pytest.mark.parametrize("model", ["lumped", "iso"])
+def test_lockstep_sequence_equals_offline_simulation(model: str) -> None:
+    p = PlantParams.default(model)
+    T = 0.8
+    road = make_road("swell", duration=T)
+    offline = simulate(p, road, make_controller("lyapunov", p, "both"), duration=T)
+    loop = PlantLoop(p, mode="lockstep", duration=T, command_timeout=0.005)
+    ctrl = ControllerLoop(make_controller("lyapunov", p, "both"), loop.layout, max_state_age=1.0)
+    states = []
+    while not loop.done:
+        t = loop.t
+        assert not loop.ready()
+        loop.offer_road(loop.t_ns, road.sample(t))
+        msg = loop.state_message()
+        states.append(unpack_state(loop.layout, msg))
+        ctrl.offer_state(unpack_state(loop.layout, msg), msg.stamp_ns, t)
+        areas, stamp = ctrl.command(t)
+        assert loop.offer_command(stamp, areas, t)
+        assert loop.ready()
+        loop.step()
+    assert np.array_equal(np.array(states), offline.x)
+
+
+def test_lockstep_ignores_commands_and_roads_for_other_periods() -> None:
+    p = PlantParams()
+    loop = PlantLoop(p, mode="lockstep", duration=0.01, command_timeout=0.005)
+    loop.offer_road(loop.t_ns + 1, (0.0, 0.0))
+    assert not loop.offer_command(ns_from_s(0.001), np.array([6e-6, 9e-6]), 0.0)
+    assert loop.counters.stale_commands == 1 and not loop.ready()
+
+
+def test_realtime_watchdog_drives_the_valves_to_failsafe() -> None:
+    p = PlantParams()
+    dt = p.integration.dt
+    loop = PlantLoop(p, mode="realtime", duration=1.0, command_timeout=5 * dt)
+    lim = hyd.area_limits(p)
+    loop.offer_command(0, lim[:, 1], 0.0)
+    applied = [loop.step(now_s=k * dt) for k in range(10)]
+    np.testing.assert_array_equal(applied[5], lim[:, 1])  # 5 periods old: still inside the timeout
+    np.testing.assert_array_equal(applied[6], hyd.passive_areas(p))  # then fail-safe
+    assert loop.guard_status(10 * dt).state is GuardState.TIMEOUT
+
+
+def test_controller_stops_commanding_on_a_stale_state() -> None:
+    p = PlantParams()
+    c = ControllerLoop(make_controller("lyapunov", p), PlantLoop(p, mode="realtime", duration=1,
+                                                               command_timeout=0.01).layout, max_state_age=0.005)
+    assert c.command(0.0) is None
+    c.offer_state(np.zeros(10), 0, 0.0)
+    assert c.command(0.004) is not None
+    assert c.command(0.0051) is None and c.stale_skips == 1
+
+
+def test_latency_percentiles_and_bad_arguments() -> None:
+    s = LatencyStats()
+    assert np.isnan(s.percentiles()["p50"])
+    for v in np.arange(1, 101) * 1e-5:
+        s.add(v)
+    q = s.percentiles()
+    assert q["p50"] == pytest.approx(50.5e-5) and q["max"] == pytest.approx(1e-3)
+    with pytest.raises(ParameterError, match="duration"):
+        PlantLoop(PlantParams(), mode=Mode.LOCKSTEP, duration=0, command_timeout=0.01)

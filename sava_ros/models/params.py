@@ -21,10 +21,12 @@ from sava_ros.errors import ConfigFileError, ParameterError
 from sava_ros.models.layout import ModelKind
 
 
-def _f(default: Any, unit: str, doc: str, *, gt: float | None = None, ge: float | None = None,
+def param_field(default: Any, unit: str, doc: str, *, gt: float | None = None, ge: float | None = None,
        le: float | None = None, lt: float | None = None, source: str = "paper") -> Any:
     """A dataclass field with its unit, doc, source and range in ``metadata``."""
-    meta = {"unit": unit, "doc": doc, "source": source, "gt": gt, "ge": ge, "le": le, "lt": lt}
+    meta = {"unit": unit, "doc": doc, "source": source, "gt": gt, "ge": ge, "le": le, "lt": lt,
+            # inclusive bounds for a ROS parameter range (the strict checks stay in __post_init__)
+            "min": ge if ge is not None else gt, "max": le if le is not None else lt}
     return field(default=default, metadata=meta)
 
 
@@ -45,12 +47,21 @@ def _check_range(name: str, value: float, meta: Any) -> None:
             raise ParameterError(name, f"must be {word} {bound} {meta['unit']}, got {value!r}")
 
 
-class _Validated:
+class Validated:
     """Range checks from field metadata; subclasses add cross-field checks in ``_check``."""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             value = getattr(self, f.name)
+            if isinstance(f.default, Enum) and not isinstance(value, type(f.default)):
+                enum_type = type(f.default)
+                try:
+                    value = enum_type(value)
+                except ValueError as err:
+                    choices = ", ".join(str(e.value) for e in enum_type)
+                    raise ParameterError(f"{type(self).__name__}.{f.name}",
+                                         f"must be one of {choices}, got {value!r}") from err
+                object.__setattr__(self, f.name, value)
             if dataclasses.is_dataclass(value) or isinstance(value, Enum | str | bool):
                 continue
             m = f.metadata
@@ -65,34 +76,34 @@ class _Validated:
 
 
 @dataclass(frozen=True)
-class VehicleParams(_Validated):
+class VehicleParams(Validated):
     """Quarter car (paper §3, Eqs. 2-3). The chassis has no damper other than its SAVA."""
 
-    m_s: float = _f(270.0, "kg", "sprung mass", gt=0)
-    m_u: float = _f(60.0, "kg", "unsprung mass", gt=0)
-    k_s: float = _f(25_000.0, "N/m", "suspension spring stiffness", gt=0)
-    k_u: float = _f(300_000.0, "N/m", "tyre stiffness", gt=0)
+    m_s: float = param_field(270.0, "kg", "sprung mass", gt=0)
+    m_u: float = param_field(60.0, "kg", "unsprung mass", gt=0)
+    k_s: float = param_field(25_000.0, "N/m", "suspension spring stiffness", gt=0)
+    k_u: float = param_field(300_000.0, "N/m", "tyre stiffness", gt=0)
 
 
 @dataclass(frozen=True)
-class SeatParams(_Validated):
+class SeatParams(Validated):
     """Seat cushion (locally linear, paper §3) and the lumped occupant of TEST 1 (Eq. 1)."""
 
-    k_a: float = _f(23_424.8, "N/m", "seat cushion stiffness", gt=0)
-    c_a: float = _f(350.0, "N s/m", "seat cushion damping", ge=0)
-    m_a: float = _f(54.5, "kg", "occupant/seat mass on the cushion (70 % of the rider), TEST 1", gt=0)
+    k_a: float = param_field(23_424.8, "N/m", "seat cushion stiffness", gt=0)
+    c_a: float = param_field(350.0, "N s/m", "seat cushion damping", ge=0)
+    m_a: float = param_field(54.5, "kg", "occupant/seat mass on the cushion (70 % of the rider), TEST 1", gt=0)
 
 
 @dataclass(frozen=True)
-class HumanParams(_Validated):
+class HumanParams(Validated):
     """ISO 5982 two-mass seated human of TEST 2 (Eqs. 13-14), values as printed in §5.2."""
 
-    m_h: float = _f(7.0, "kg", "upper body mass", gt=0)
-    k_h: float = _f(24_000.0, "N/m", "upper body stiffness", gt=0)
-    c_h: float = _f(190.0, "N s/m", "upper body damping", ge=0)
-    m_b: float = _f(47.0, "kg", "lower body mass", gt=0)
-    k_b: float = _f(68_000.0, "N/m", "lower body stiffness", gt=0)
-    c_b: float = _f(1_540.0, "N s/m", "lower body damping", ge=0)
+    m_h: float = param_field(7.0, "kg", "upper body mass", gt=0)
+    k_h: float = param_field(24_000.0, "N/m", "upper body stiffness", gt=0)
+    c_h: float = param_field(190.0, "N s/m", "upper body damping", ge=0)
+    m_b: float = param_field(47.0, "kg", "lower body mass", gt=0)
+    k_b: float = param_field(68_000.0, "N/m", "lower body stiffness", gt=0)
+    c_b: float = param_field(1_540.0, "N s/m", "lower body damping", ge=0)
 
     def _check(self) -> None:
         if self.c_h + self.c_b <= 0:
@@ -101,30 +112,30 @@ class HumanParams(_Validated):
 
 
 @dataclass(frozen=True)
-class FluidParams(_Validated):
+class FluidParams(Validated):
     """Hydraulic fluid: the paper omits both values (see docs/model.md for the reasons)."""
 
-    beta: float = _f(1.0e9, "Pa", "effective bulk modulus of the oil with entrained air", gt=0,
+    beta: float = param_field(1.0e9, "Pa", "effective bulk modulus of the oil with entrained air", gt=0,
                      source="assumed")
-    rho: float = _f(870.0, "kg/m^3", "oil density (ISO VG 32 mineral oil at 40 C)", gt=0, source="assumed")
+    rho: float = param_field(870.0, "kg/m^3", "oil density (ISO VG 32 mineral oil at 40 C)", gt=0, source="assumed")
 
 
 @dataclass(frozen=True)
-class SavaParams(_Validated):
+class SavaParams(Validated):
     """One hydraulic SAVA (Table 1 and Eq. 4). The subscripts 1/2 of the paper are seat/suspension."""
 
-    A_p: float = _f(6.95e-4, "m^2", "effective piston area", gt=0)
-    stroke: float = _f(0.0381, "m", "total stroke (rattle space), centred on the static position", gt=0)
-    C_d: float = _f(0.842, "-", "orifice discharge coefficient", gt=0, le=1.0)
-    A_vmax: float = _f(0.9048e-5, "m^2", "maximum valve opening", gt=0)
-    A_vmin_ratio: float = _f(1.0 / 3.0, "-", "minimum valve opening as a fraction of A_vmax: 1/3 gives "
+    A_p: float = param_field(6.95e-4, "m^2", "effective piston area", gt=0)
+    stroke: float = param_field(0.0381, "m", "total stroke (rattle space), centred on the static position", gt=0)
+    C_d: float = param_field(0.842, "-", "orifice discharge coefficient", gt=0, le=1.0)
+    A_vmax: float = param_field(0.9048e-5, "m^2", "maximum valve opening", gt=0)
+    A_vmin_ratio: float = param_field(1.0 / 3.0, "-", "minimum valve opening as a fraction of A_vmax: 1/3 gives "
                              "the hard/soft force ratio of 9 of commercial semi-active dampers",
                              gt=0, lt=1.0, source="assumed")
-    V1: float = _f(2.0e-5, "m^3", "chamber 1 volume at mid stroke incl. dead volume", gt=0, source="assumed")
-    V2: float = _f(2.0e-5, "m^3", "chamber 2 volume at mid stroke incl. dead volume", gt=0, source="assumed")
-    target_damping_ratio: float = _f(0.22, "-", "damping ratio the valve held at its passive opening gives "
+    V1: float = param_field(2.0e-5, "m^3", "chamber 1 volume at mid stroke incl. dead volume", gt=0, source="assumed")
+    V2: float = param_field(2.0e-5, "m^3", "chamber 2 volume at mid stroke incl. dead volume", gt=0, source="assumed")
+    target_damping_ratio: float = param_field(0.22, "-", "damping ratio the valve held at its passive opening gives "
                                      "(paper §5.1)", gt=0, lt=2.0)
-    end_stop_stiffness: float = _f(0.0, "N/m", "stiffness of the end stops beyond +-stroke/2 (0 = no end "
+    end_stop_stiffness: float = param_field(0.0, "N/m", "stiffness of the end stops beyond +-stroke/2 (0 = no end "
                                    "stops, as in the paper; violations are reported)", ge=0, source="assumed")
 
     @property
@@ -146,14 +157,14 @@ class OrificeLaw(StrEnum):
 
 
 @dataclass(frozen=True)
-class IntegrationParams(_Validated):
+class IntegrationParams(Validated):
     """How the plant is stepped: valve areas are held over each control period (zero-order hold)."""
 
-    control_rate_hz: float = _f(1000.0, "Hz", "control (valve update) rate", gt=0, le=100_000.0)
-    substeps: int = _f(10, "-", "integration steps per control period", ge=1, le=10_000)
-    valve_lag_s: float = _f(0.0, "s", "first-order valve time constant (0 = ideal valve, as in the paper)",
+    control_rate_hz: float = param_field(1000.0, "Hz", "control (valve update) rate", gt=0, le=100_000.0)
+    substeps: int = param_field(10, "-", "integration steps per control period", ge=1, le=10_000)
+    valve_lag_s: float = param_field(0.0, "s", "first-order valve time constant (0 = ideal valve, as in the paper)",
                             ge=0, source="assumed")
-    linearisation_velocity: float = _f(0.1, "m/s", "relative velocity amplitude of the equivalent "
+    linearisation_velocity: float = param_field(0.1, "m/s", "relative velocity amplitude of the equivalent "
                                        "linearisation that sets the passive opening", gt=0, source="assumed")
     orifice_law: OrificeLaw = field(default=OrificeLaw.TURBULENT, metadata={
         "unit": "-", "doc": "turbulent (Eq. 4) or laminar (linear oracle)", "source": "paper",
@@ -171,7 +182,7 @@ class IntegrationParams(_Validated):
 
 
 @dataclass(frozen=True)
-class PlantParams(_Validated):
+class PlantParams(Validated):
     """Everything the plant needs: which model, the bodies, the two SAVAs, the fluid, the stepping."""
 
     model: ModelKind = field(default=ModelKind.LUMPED, metadata={
@@ -184,11 +195,6 @@ class PlantParams(_Validated):
     sava_suspension: SavaParams = field(default_factory=lambda: SUSPENSION_SAVA)
     fluid: FluidParams = field(default_factory=FluidParams)
     integration: IntegrationParams = field(default_factory=IntegrationParams)
-
-    def _check(self) -> None:
-        object.__setattr__(self, "model", ModelKind(self.model))
-        if not isinstance(self.integration.orifice_law, OrificeLaw):
-            object.__setattr__(self.integration, "orifice_law", OrificeLaw(self.integration.orifice_law))
 
     @classmethod
     def default(cls, model: ModelKind | str = ModelKind.LUMPED) -> PlantParams:

@@ -1,0 +1,57 @@
+"""Run options of each node, as frozen dataclasses (pure): the nodes generate their ROS parameters from
+these fields, and the graph runner writes a ``--params-file`` from the same fields, so every option, its
+default, unit and range is defined once, here (the physical parameters are in ``models/params.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from sava_ros.errors import ParameterError
+from sava_ros.models.params import Validated, param_field
+from sava_ros.sim.loops import Mode
+
+_MODE_META = {"unit": "-", "doc": "lockstep (sim time, deterministic) or realtime (wall clock, for HIL)",
+              "source": "-", "choices": [m.value for m in Mode]}
+
+
+@dataclass(frozen=True)
+class PlantRunConfig(Validated):
+    mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
+    duration: float = param_field(5.0, "s", "simulated time; the plant stops after it", gt=0.0, source="-")
+    command_timeout: float = param_field(0.005, "s", "watchdog: no valid command for this long sends the valves to the "
+                                "fail-safe (passive) opening", gt=0.0, source="-")
+    min_state_subscribers: int = param_field(1, "-", "lockstep: wait for this many /sava/state subscribers before the "
+                                    "first step (controller, recorder)", ge=0, source="-")
+    start_timeout: float = param_field(30.0, "s", "give up when the peers have not connected after this long", gt=0.0,
+                              source="-")
+    diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
+
+
+@dataclass(frozen=True)
+class ControllerRunConfig(Validated):
+    mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
+    controller: str = field(default="lyapunov", metadata={
+        "unit": "-", "doc": "lyapunov, passive, skyhook, groundhook, skyhook-continuous", "source": "-"})
+    case: str = field(default="both", metadata={
+        "unit": "-", "doc": "which SAVA is controlled: passive, seat, suspension, both", "source": "-"})
+    gains_file: str = field(default="", metadata={
+        "unit": "-", "doc": "Lyapunov gains YAML (empty: the packaged tuned gains)", "source": "-"})
+    max_state_age: float = param_field(0.005, "s", "realtime: stop commanding when the newest state is older than this",
+                              gt=0.0, source="-")
+    diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
+
+
+@dataclass(frozen=True)
+class RoadRunConfig(Validated):
+    mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
+    road: str = field(default="swell", metadata={
+        "unit": "-", "doc": "swell, white-noise, iso8608-A..H or csv:PATH", "source": "-"})
+    speed_kmh: float = param_field(50.0, "km/h", "vehicle speed", gt=0.0, le=300.0, source="-")
+    duration: float = param_field(5.0, "s", "length of random records", gt=0.0, source="-")
+    seed: int = param_field(0, "-", "seed of random roads", ge=0, source="-")
+    rate_hz: float = param_field(1000.0, "Hz", "realtime: publishing rate (the control rate)", gt=0.0, source="-")
+
+    def _check(self) -> None:
+        if not self.road:
+            raise ParameterError("road", "must name a road profile")

@@ -241,3 +241,25 @@ def command_excess(result: SimResult) -> float:
 def tyre_force_rms(result: SimResult, window: tuple[float, float] | None = None) -> float:
     """RMS of the tyre-force variation F_tire [N] about the static load (the handling measure of §5.1)."""
     return time_metric(result, "F_tire", window).rms
+
+
+@dataclass(frozen=True)
+class Offset:
+    """Mean stroke of each SAVA and the mean SAVA force holding it (a static offset of the closed loop)."""
+
+    stroke: tuple[float, float]
+    """Mean stroke [m] of (seat, suspension) SAVA: stroke1 = x_a - x_s, stroke2 = x_s - x_u."""
+    force: tuple[float, float]
+    """Mean SAVA force A_p dP [N] of (seat, suspension)."""
+    fraction: tuple[float, float]
+    """|mean stroke| / half stroke [-]: the share of the rattle space the offset uses up."""
+
+
+def stroke_offset(result: SimResult, window: tuple[float, float] | None = None) -> Offset:
+    """Mean strokes and SAVA forces over ``window``. With the valves never shut, a passive SAVA cannot
+    hold a pressure, so a mean stroke away from 0 on a zero-mean road means the closed loop settled in
+    another equilibrium (the paper notes the system "may have more than one equilibrium point", §4)."""
+    strokes = tuple(float(np.mean(windowed(result, f"stroke{i}", window))) for i in (1, 2))
+    forces = tuple(float(np.mean(windowed(result, f"F{i}", window))) for i in (1, 2))
+    frac = tuple(abs(m) / (sv.stroke / 2.0) for m, sv in zip(strokes, result.params.savas, strict=True))
+    return Offset(stroke=(strokes[0], strokes[1]), force=(forces[0], forces[1]), fraction=(frac[0], frac[1]))

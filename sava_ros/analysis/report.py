@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 from sava_ros.analysis import figures as F
 from sava_ros.analysis import tables as T
+from sava_ros.analysis.experiments import PAPER_CONTROLLER
+from sava_ros.analysis.metrics import Offset
 from sava_ros.analysis.paper import TABLES, TABLES_BY_NUMBER, Kind, Road
 from sava_ros.analysis.reproduction import DIFFERENCE_POINTS, Difference, Reproduction
 from sava_ros.control.lyapunov import DEFAULT_GAINS_FILE, default_gains
@@ -30,6 +32,8 @@ if TYPE_CHECKING:
 REPO_DOCS = Path(__file__).resolve().parents[2] / "docs"
 #: Sensitivity variants named in every explanation because they limit the valve switching.
 SWITCHING_VARIANTS = ("valve lag 5 ms", "control 200 Hz")
+#: A mean stroke beyond this fraction of the half stroke is reported as a static offset of the loop.
+OFFSET_FRACTION = 0.05
 #: A reduction must exceed this [%] to count (it must not print as +0.0 in the 0.1 % rounding).
 MIN_REDUCTION = 0.05
 #: A switching variant that moves a cell this many points toward the paper is named as the cause.
@@ -62,7 +66,8 @@ def results_json(rep: Reproduction) -> dict[str, Any]:
             "seat_peak_reduction": _pct(c.seat_reduction[0]), "seat_rms_reduction": _pct(c.seat_reduction[1]),
             "wk_rms": _sig(c.comfort.wk_rms), "vdv": _sig(c.comfort.vdv), "tyre_rms_change": _pct(c.tyre_change),
             "stroke_usage": [round(u, 3) for u in c.stroke_usage],
-            "switching_rate": [round(s, 1) for s in c.switching]}
+            "switching_rate": [round(s, 1) for s in c.switching],
+            "stroke_offset_mm": [round(1e3 * m, 2) + 0.0 for m in c.offset.stroke]}
     return {"tables": tables, "comfort": comfort, "controllers": controllers}
 
 
@@ -149,7 +154,19 @@ def explain(d: Difference, rep: Reproduction) -> str:
         f"Another white-noise seed moves this cell by {d.seed_delta:+.1f} points (statistical spread). "
     valves = (f"The valves switch {d.switching[0]:.0f}/s (seat) and {d.switching[1]:.0f}/s (suspension) "
               "in this run" + (f"; with slower switching: {'; '.join(switching)}." if switching else "."))
-    return head + why + seed + valves
+    return head + why + seed + valves + offset_sentence(d.offset)
+
+
+def offset_sentence(off: Offset) -> str:
+    """Says when a SAVA of the run holds a static offset (more than OFFSET_FRACTION of its half stroke)."""
+    held = [(name, i) for i, name in enumerate(("seat", "suspension")) if off.fraction[i] > OFFSET_FRACTION]
+    if not held:
+        return ""
+    parts = [f"the {name} SAVA sits {1e3 * off.stroke[i]:+.1f} mm off centre ({100 * off.fraction[i]:.0f} % of "
+             f"its half stroke) held by a mean force of {off.force[i]:+.0f} N" for name, i in held]
+    return (" In the second half of this run " + "; ".join(parts) + ": the bistate loop has settled in another "
+            "equilibrium (§4: the system 'may have more than one equilibrium point'), which depends on the "
+            "input's history and changes the cell.")
 
 
 def _assumptions() -> list[str]:
@@ -206,6 +223,11 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
     for s in over:
         md.append(f"- RATTLE SPACE EXCEEDED in sensitivity variant *{s.variant.name}*: stroke usage "
                   f"{s.max_stroke_usage:.2f}")
+    for c in rep.controllers:
+        if c.controller == PAPER_CONTROLLER and max(c.offset.fraction) > OFFSET_FRACTION:
+            md.append(f"- STATIC OFFSET: {c.model.value} {c.road.value} case {c.case.number}: mean stroke seat "
+                      f"{1e3 * c.offset.stroke[0]:+.1f} mm, suspension {1e3 * c.offset.stroke[1]:+.1f} mm "
+                      f"(second half of the run; {100 * max(c.offset.fraction):.0f} % of a half stroke)")
     md.append("")
     figs = {int(name[3:5]): name for name in FIGURES}
     md += ["## Tables 2-9: the paper's reductions beside ours", ""]
@@ -231,7 +253,8 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
     md += ["## Controller comparison (beyond the paper)", "",
            "Every registered controller on cases 2-4. Seat acceleration (a_a; TEST 2: a_h) peak and RMS of the "
            "time signal against case 1; tyre-force RMS change (positive = worse handling); stroke usage = peak "
-           "|stroke| / half stroke, (!) marks a rattle-space excess; switches per second of each valve.", "",
+           "|stroke| / half stroke, (!) marks a rattle-space excess; switches per second of each valve; mean "
+           "stroke (static offset) of each SAVA over the second half of the run.", "",
            T.controller_table(rep.controllers), ""]
     md += ["## Assumptions", "", f"The paper omits these values; the reasons are in {_link(out, 'model.md')}.",
            "", *_assumptions(), ""]

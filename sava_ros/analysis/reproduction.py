@@ -25,12 +25,14 @@ from sava_ros.analysis.experiments import (
 from sava_ros.analysis.metrics import (
     Comfort,
     FloatArray,
+    Offset,
     TableResult,
     Transfer,
     comfort,
     command_excess,
     compute_table,
     reduction,
+    stroke_offset,
     switching_rate,
     time_metric,
     transfer,
@@ -80,6 +82,8 @@ class ControllerRow:
     """Peak |stroke| / half stroke of (seat, suspension) SAVA; > 1 exceeds the rattle space."""
     switching: tuple[float, float]
     """Valve switches per second (seat, suspension)."""
+    offset: Offset
+    """Mean stroke and SAVA force of both SAVAs over the second half of the run."""
 
 
 @dataclass(frozen=True)
@@ -100,6 +104,8 @@ class Difference:
     """Switching rates [1/s] (seat, suspension valve) of the nominal run of this cell."""
     seed_delta: float | None
     """The cell with the next white-noise seed minus ours [points]; None for the swell tables."""
+    offset: Offset
+    """Static offset of the nominal run of this cell (second half of the run)."""
 
     @property
     def within_spread(self) -> bool:
@@ -123,6 +129,12 @@ class Reproduction:
     """Largest valve command outside [A_vmin, A_vmax] over the grid, relative to A_vmax (0 = never)."""
     sensitivity: tuple[SensitivityResult, ...]
     differences: tuple[Difference, ...]
+
+
+def second_half(result: SimResult) -> tuple[float, float]:
+    """Window [s] of the second half of a run: the swell has passed and decayed, a random run is settled."""
+    span = float(result.t[-1] - result.t[0])
+    return (0.5 * span, span)
 
 
 def _window(config: ExperimentConfig, road: Road) -> tuple[float, float] | None:
@@ -161,7 +173,8 @@ def controller_rows(res: ExperimentResults) -> tuple[ControllerRow, ...]:
                         comfort=comfort(r, column, window),
                         tyre_change=-percent_reduction(tyre_force_rms(r, window), base_tyre),
                         stroke_usage=r.stroke_usage(),
-                        switching=switching_rate(r)))
+                        switching=switching_rate(r),
+                        offset=stroke_offset(r, second_half(r))))
     return tuple(rows)
 
 
@@ -187,7 +200,7 @@ def differences(tables: dict[int, TableResult], sensitivity: Sequence[Sensitivit
                 run = res.get(spec.model, spec.road, PAPER_CONTROLLER, parse_case(case_number))
                 out.append(Difference(number, case_number, column, ours[j], float(paper[j]),
                                       (min(values), max(values)), closest, switching_rate(run),
-                                      seed[0] if seed else None))
+                                      seed[0] if seed else None, stroke_offset(run, second_half(run))))
     return tuple(out)
 
 

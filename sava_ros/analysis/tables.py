@@ -68,11 +68,12 @@ def controller_table(rows: Sequence[ControllerRow]) -> str:
 
     body = [[r.model.value, r.road.value, r.controller, str(r.case.number), pct(r.seat_reduction[0]),
              pct(r.seat_reduction[1]), f"{r.comfort.wk_rms:.4f}", f"{r.comfort.vdv:.4f}", pct(r.tyre_change),
-             usage(r.stroke_usage[0]), usage(r.stroke_usage[1]), f"{r.switching[0]:.1f}", f"{r.switching[1]:.1f}"]
+             usage(r.stroke_usage[0]), usage(r.stroke_usage[1]), f"{r.switching[0]:.1f}", f"{r.switching[1]:.1f}",
+             f"{1e3 * r.offset.stroke[0]:+.1f}", f"{1e3 * r.offset.stroke[1]:+.1f}"]
             for r in rows]
     header = ["model", "road", "controller", "case", "seat acc. peak red. %", "seat acc. RMS red. %",
               "Wk RMS [m/s^2]", "VDV [m/s^1.75]", "tyre-force RMS change %", "stroke use seat",
-              "stroke use susp.", "switches/s seat", "switches/s susp."]
+              "stroke use susp.", "switches/s seat", "switches/s susp.", "offset seat [mm]", "offset susp. [mm]"]
     return markdown_table(header, body, numeric_from=3)
 
 

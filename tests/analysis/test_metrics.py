@@ -15,6 +15,7 @@ from sava_ros.analysis.metrics import (
     compute_table,
     nperseg_for,
     sample_rate,
+    stroke_offset,
     switching_rate,
     time_metric,
     transfer,
@@ -168,3 +169,14 @@ def test_compute_table_needs_every_case() -> None:
     r = hand_result(5000)
     with pytest.raises(ParameterError, match="missing"):
         compute_table(TABLES[1], {Case.PASSIVE: r}, MetricSettings())
+
+
+def test_stroke_offset_of_a_shifted_sine() -> None:
+    offset, amp = 0.002, 0.005
+    t = np.arange(int(4 * FS)) / FS
+    r = hand_result(t.size, x_a=offset + amp * np.sin(2 * np.pi * 2.0 * t))
+    off = stroke_offset(r, (2.0, 4.0))
+    half = r.params.sava_seat.stroke / 2.0
+    assert off.stroke[0] == pytest.approx(offset, rel=1e-3)  # 2 s = 4 periods: mean of the sine ~0
+    assert off.stroke[1] == 0.0 and off.force == (0.0, 0.0)
+    assert off.fraction[0] == pytest.approx(offset / half, rel=1e-3)

@@ -8,12 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from sava_ros.analysis.experiments import PAPER_CONTROLLER, ExperimentConfig, run_experiments
+from sava_ros.analysis.experiments import PAPER_CONTROLLER, ExperimentConfig, plan, run_experiments
 from sava_ros.analysis.metrics import compute_table
-from sava_ros.analysis.paper import TABLES, Kind
+from sava_ros.analysis.paper import TABLES, Kind, Road
 from sava_ros.analysis.pipeline import reproduce
 from sava_ros.analysis.report import FIGURES
-from sava_ros.analysis.reproduction import DIFFERENCE_POINTS
 from sava_ros.cli.main import main
 
 #: The paper's Tables 2-9, copied again here from the paper (not from the package) so a typo in either
@@ -32,10 +31,12 @@ FILES = ["report.md", "results.json", *FIGURES]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 #: The brief's limit for the full reproduction on the 2-core machine [s].
 FULL_RUN_LIMIT_S = 120.0
-#: Two seeds of the full-length (120 s) white-noise road must give transfer-table reductions closer than
-#: the report's explanation threshold, so a >10-point difference from the paper is never a seed artefact.
-#: (Measured over seeds 0-3: up to ~9 points max-min for a peak of |H|, ~6 for an RMS.)
-SEED_SPREAD_POINTS = DIFFERENCE_POINTS
+#: The RMS columns of the transfer tables from the 120 s record and from a 240 s record of the same seed
+#: agree within this [points]: the record is long enough for the band RMS of H1 to have converged
+#: (measured <= 0.8 for seeds 0-2). The peak of |H| is not held to this: it is the maximum over a broad
+#: plateau and moves up to ~7 points with the record length, which the report's seed+1 variant shows.
+LENGTH_RMS_POINTS = 2.0
+LONG_NOISE = 240.0
 
 
 @pytest.fixture(scope="module")
@@ -116,13 +117,12 @@ def test_full_reproduce(tmp_path: Path, capsys) -> None:
         assert (tmp_path / name).is_file(), name
     data = json.loads((tmp_path / "results.json").read_text())
     check_shape(data)
-    # Full-length white noise: the transfer tables barely move with the seed.
-    cfg = ExperimentConfig(seed=1, controllers=(PAPER_CONTROLLER,))
-    res = run_experiments(cfg)
+    # The band RMS of H1 has converged at 120 s: a 240 s record of the same seed gives the same RMS columns.
+    cfg = ExperimentConfig(noise_duration=LONG_NOISE, controllers=(PAPER_CONTROLLER,))
+    res = run_experiments(cfg, [k for k in plan(cfg.controllers) if k.road is Road.WHITE_NOISE])
     for spec in TABLES:
         if spec.kind is not Kind.TRANSFER:
             continue
-        other = compute_table(spec, res.cases(spec.model, spec.road), cfg.metrics).reductions()
-        for case, pair in data["tables"][str(spec.number)]["ours"].items():
-            for ours, theirs in zip(pair, other[int(case)], strict=True):
-                assert abs(ours - theirs) < SEED_SPREAD_POINTS, (spec.number, case)
+        longer = compute_table(spec, res.cases(spec.model, spec.road), cfg.metrics).reductions()
+        for case, (_, rms) in data["tables"][str(spec.number)]["ours"].items():
+            assert abs(rms - longer[int(case)][1]) < LENGTH_RMS_POINTS, (spec.number, case)

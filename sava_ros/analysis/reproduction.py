@@ -5,7 +5,7 @@ the table, figure and report writers take.
 * the transfer functions and the road-velocity PSD behind Figs. 7-10, 14, 15;
 * ISO 2631-1 comfort (Wk RMS and VDV) of the seat (TEST 1: a_a; TEST 2: a_h and a_b) per case and road;
 * the controller comparison on cases 2-4;
-* rattle-space and command-limit checks of every run;
+* rattle-space and command-limit checks of every run, and the static stroke offset of each SAVA;
 * for each table cell more than :data:`DIFFERENCE_POINTS` from the paper, its spread over the
   sensitivity variants, which backs the explanation in the report.
 """

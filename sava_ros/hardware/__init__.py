@@ -1,0 +1,36 @@
+"""The hardware side of the valve driver: the backend interface, a simulated rig, the serial protocol,
+a serial backend and a fake device (pure Python, no ROS). See ``docs/hardware.md``."""
+
+from sava_ros.hardware.backend import (
+    BACKENDS,
+    CHANNELS,
+    Fault,
+    FaultCode,
+    Sample,
+    ValveBackend,
+    make_backend,
+    state_from_sample,
+)
+from sava_ros.hardware.errors import (
+    DeviceResetError,
+    DeviceTimeoutError,
+    HardwareError,
+    ProtocolError,
+    VersionMismatchError,
+)
+
+__all__ = [
+    "BACKENDS",
+    "CHANNELS",
+    "DeviceResetError",
+    "DeviceTimeoutError",
+    "Fault",
+    "FaultCode",
+    "HardwareError",
+    "ProtocolError",
+    "Sample",
+    "ValveBackend",
+    "VersionMismatchError",
+    "make_backend",
+    "state_from_sample",
+]

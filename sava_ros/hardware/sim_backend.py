@@ -1,0 +1,101 @@
+"""The core's plant behind the backend interface: a rig simulator for bench-less testing.
+
+``SimBackend`` owns a :class:`~sava_ros.sim.step.Plant` and a road and advances the plant by one control
+period on every :meth:`write_areas` (lockstep with the driver: deterministic, never late). Its samples
+hold only what a rig measures (strokes, stroke rates, dP, accelerations of seat/sprung/unsprung and,
+optionally, valve area feedback), optionally with seeded Gaussian sensor noise, so a driver and a
+controller see on the bench what they will see on the rig.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Mapping
+
+import numpy as np
+
+from sava_ros.contract import ACTUATOR_ENTRIES, VALVE_ENTRIES, ns_from_s, pack_state
+from sava_ros.errors import ParameterError
+from sava_ros.hardware.backend import ACCEL_BODIES, CHANNELS, BackendBase, Fault, Sample
+from sava_ros.hardware.errors import HardwareError
+from sava_ros.models.params import PlantParams
+from sava_ros.road import make_road
+from sava_ros.road.base import RoadProfile
+from sava_ros.sim.step import Plant
+
+
+class SimBackend(BackendBase):
+    """A simulated rig: ``write_areas`` steps the plant one control period, ``read_sample`` returns it.
+
+    ``road`` is a :func:`~sava_ros.road.make_road` spec (or a built profile); ``noise`` maps channel names
+    (:data:`~sava_ros.hardware.backend.CHANNELS`) to the standard deviation of white sensor noise in the
+    channel's unit; ``valve_feedback=False`` models valves without position feedback (NaN areas).
+    """
+
+    def __init__(self, params: PlantParams | None = None, *, road: str | RoadProfile = "swell",
+                 speed_kmh: float = 50.0, duration: float = 10.0, seed: int = 0,
+                 noise: Mapping[str, float] | None = None, valve_feedback: bool = True,
+                 x0: np.ndarray | None = None) -> None:
+        self.params = PlantParams() if params is None else params
+        self.road = make_road(road, speed_kmh=speed_kmh, duration=duration, seed=seed) \
+            if isinstance(road, str) else road
+        self._noise_std = np.zeros(len(CHANNELS))
+        for name, std in (noise or {}).items():
+            if name not in CHANNELS:
+                raise ParameterError(f"noise.{name}", f"unknown channel; valid: {', '.join(CHANNELS)}")
+            if not (np.isfinite(std) and std >= 0):
+                raise ParameterError(f"noise.{name}", f"must be a finite standard deviation >= 0, got {std!r}")
+            self._noise_std[CHANNELS.index(name)] = std
+        self._seed = seed
+        self._valve_feedback = valve_feedback
+        self._x0 = x0
+        self.plant = Plant(self.params, x0)
+        self._rng = np.random.default_rng(seed)
+        self._queue: deque[Sample] = deque()
+        self._open = False
+
+    def open(self) -> None:
+        """Restart the simulated rig at its initial state and queue the sample of t = 0."""
+        self.plant = Plant(self.params, self._x0)
+        self._rng = np.random.default_rng(self._seed)
+        self._queue.clear()
+        self._open = True
+        self._queue.append(self._measure())
+
+    def close(self) -> None:
+        self._open = False
+        self._queue.clear()
+
+    def write_areas(self, areas: np.ndarray, t: float) -> None:
+        """Hold ``areas`` over one control period and queue the sample at its end (``t`` is not used:
+        the plant keeps its own time, ``plant.t``)."""
+        if not self._open:
+            raise HardwareError("SimBackend is not open; call open() or use it as a context manager")
+        self.plant.advance(areas, self.road.sample(self.plant.t))
+        self._queue.append(self._measure())
+
+    def read_sample(self, timeout: float) -> Sample | None:
+        """The oldest unread sample, or None at once (the simulation produces samples only on writes)."""
+        return self._queue.popleft() if self._queue else None
+
+    def faults(self) -> list[Fault]:
+        return []  # the simulated rig is healthy; the fake serial device simulates faults
+
+    def diagnostics(self) -> dict[str, str]:
+        return {"backend": "sim", "model": str(self.params.model), "road": self.road.name,
+                "steps": str(self.plant.step_index), "sim_time_s": f"{self.plant.t:.6f}"}
+
+    def channels(self) -> np.ndarray:
+        """The noise-free (len(CHANNELS),) measurement of the current plant state."""
+        st = pack_state(self.params, self.plant.x, self.road.sample(self.plant.t), 0)
+        k = {n: i for i, n in enumerate(st.names)}
+        act = [k[n] for n in ACTUATOR_ENTRIES]
+        area = st.position[[k[n] for n in VALVE_ENTRIES]] if self._valve_feedback else np.full(2, np.nan)
+        return np.concatenate([st.position[act], st.velocity[act], st.effort[act],
+                               st.effort[[k[b] for b in ACCEL_BODIES]], area])
+
+    def _measure(self) -> Sample:
+        values = self.channels() + self._noise_std * self._rng.standard_normal(len(CHANNELS))
+        return Sample.from_channels(values, t_device_ns=ns_from_s(self.plant.t), t_host_ns=time.time_ns(),
+                                    seq=self.plant.step_index, cmd_seq=self.plant.step_index or None)

@@ -93,12 +93,12 @@ def cobs_encode(data: bytes) -> bytes:
 
 def cobs_decode(encoded: bytes) -> bytes:
     """Inverse of :func:`cobs_encode`; raises ProtocolError on a malformed encoding."""
+    if b"\x00" in encoded:
+        raise ProtocolError("COBS: zero byte inside a frame", reason="cobs")
     out = bytearray()
     i, n = 0, len(encoded)
     while i < n:
         code = encoded[i]
-        if code == 0:
-            raise ProtocolError("COBS: zero byte inside a frame", reason="cobs")
         end = i + code
         if end > n:
             raise ProtocolError("COBS: code byte points past the end of the frame", reason="cobs")

@@ -11,6 +11,7 @@ device answers). Bad bytes never raise; only a failed port or an unusable device
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import deque
@@ -19,6 +20,7 @@ from typing import Literal
 import numpy as np
 import serial
 
+from sava_ros.contract import VALVE_ENTRIES
 from sava_ros.errors import CommandRejectedError, ParameterError
 from sava_ros.hardware import protocol as P
 from sava_ros.hardware.backend import CHANNELS, BackendBase, Fault, FaultCode, Sample
@@ -28,6 +30,8 @@ from sava_ros.hardware.errors import (
     HardwareError,
     VersionMismatchError,
 )
+from sava_ros.models import sava as hyd
+from sava_ros.models.params import PlantParams
 
 #: Faults that can come at the frame rate are reported at most once per this interval [s] (counted always).
 FAULT_REPEAT_INTERVAL = 1.0
@@ -37,6 +41,38 @@ MAX_PENDING_FAULTS = 1000
 _RTT_SLOTS = 1024
 #: The valves this product drives: seat and suspension.
 N_VALVES = 2
+#: Relative tolerance when comparing the device's float32 areas with the host's parameters.
+AREA_RTOL = 1e-4
+
+
+#: Bits per byte on an 8N1 UART line.
+_BITS_PER_BYTE = 10
+
+
+def sample_frame_bytes(sensor_mask: int) -> int:
+    """Bytes on the wire of one SAMPLE with this sensor mask (delimiters included; COBS adds exactly one
+    byte to a frame shorter than 254 bytes)."""
+    return len(P.encode(P.SampleMsg.from_channels(np.ones(len(CHANNELS)), t_us=1, cmd_seq=1, status=0,
+                                                  mask=sensor_mask), 1))
+
+
+def device_mismatches(hello: P.Hello, params: PlantParams, *, failsafe: np.ndarray | None = None) -> list[str]:
+    """Where the device's HELLO disagrees with the host's parameters, one sentence each (empty = agrees).
+
+    The valve range must be the one the controller was designed for ([A_vmin, A_vmax] of each SAVA) and
+    the device's own fail-safe opening should be the host guard's (``failsafe``, default the passive
+    opening), or the two lines of defence would put the valves in different places.
+    """
+    out: list[str] = []
+    lim = hyd.area_limits(params)
+    fs = np.asarray(hyd.passive_areas(params) if failsafe is None else failsafe, dtype=float)
+    for i, name in enumerate(VALVE_ENTRIES[: hello.n_valves]):
+        for what, dev, host in (("minimum area", hello.area_min[i], lim[i, 0]),
+                                ("maximum area", hello.area_max[i], lim[i, 1]),
+                                ("fail-safe area", hello.failsafe[i], fs[i])):
+            if not math.isclose(dev, host, rel_tol=AREA_RTOL):
+                out.append(f"{name}: device {what} {dev:.4g} m^2, host {host:.4g} m^2")
+    return out
 
 
 class SerialBackend(BackendBase):
@@ -217,9 +253,15 @@ class SerialBackend(BackendBase):
             out |= {"device_id": f"{d.device_id:#010x}", "boot_id": f"{d.boot_id:#010x}",
                     "firmware": ".".join(map(str, d.firmware)), "protocol": f"{d.major}.{d.minor}",
                     "sample_rate_hz": str(d.sample_rate_hz),
+                    "line_load_percent": f"{self.line_load(d) * 100:.0f}",
                     "device_command_timeout_ms": str(d.command_timeout_ms),
                     "sensors": ",".join(c for k, c in enumerate(CHANNELS) if d.sensor_mask >> k & 1)}
         return out
+
+    def line_load(self, hello: P.Hello) -> float:
+        """Fraction of the UART's capacity the device's SAMPLE stream needs at ``baudrate`` (> 1: samples
+        cannot keep up; USB CDC devices ignore the baud rate, so there it is only a hint)."""
+        return hello.sample_rate_hz * sample_frame_bytes(hello.sensor_mask) * _BITS_PER_BYTE / self.baudrate
 
     # --------------------------------------------------------------------------------------- sending
 

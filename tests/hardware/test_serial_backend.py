@@ -277,3 +277,21 @@ def test_fake_device_runs_as_a_process() -> None:
         proc.terminate()
         assert proc.wait(timeout=BOUND) == 0
         proc.stdout.close()
+
+
+def test_device_limits_are_compared_with_the_host_parameters() -> None:
+    from dataclasses import replace
+
+    from sava_ros.hardware.serial_backend import device_mismatches, sample_frame_bytes
+    from sava_ros.models.params import PlantParams
+
+    params = PlantParams()
+    with rig() as b:
+        d = b.device
+        assert device_mismatches(d, params) == []  # the fake device is built from the same parameters
+        assert b.line_load(d) == pytest.approx(200 * 68 * 10 / 115200)  # > 1: a real UART needs more baud
+    other = params.replace(sava_seat=replace(params.sava_seat, A_vmax=2 * params.sava_seat.A_vmax))
+    problems = device_mismatches(d, other)
+    assert any(p.startswith("valve_seat: device maximum area") for p in problems)
+    assert device_mismatches(d, params, failsafe=np.array([1e-6, 1e-6]))[0].startswith("valve_seat: device fail")
+    assert sample_frame_bytes((1 << 11) - 1) == 68  # docs/hardware.md's bandwidth figure

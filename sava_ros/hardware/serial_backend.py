@@ -160,6 +160,7 @@ class SerialBackend(BackendBase):
 
     def _handshake(self) -> None:
         deadline = time.monotonic() + self.handshake_timeout
+        self._send_hello_req()
         while not self._hello_event.wait(timeout=min(0.2, max(0.0, deadline - time.monotonic()))):
             if time.monotonic() >= deadline:
                 raise DeviceTimeoutError(

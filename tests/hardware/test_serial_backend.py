@@ -54,9 +54,16 @@ class Run:
         return self
 
 
+#: Watchdog and silence timeouts of the tests that do not test them [s]: long, so that a loaded machine
+#: cannot trip them (the tests that do test them set short ones).
+CALM = 2.0
+
+
 @contextmanager
 def rig(mode: str = "normal", *, backend: dict | None = None, **device: object) -> Iterator[SerialBackend]:
-    with FakeDeviceThread(mode=mode, **device) as dev, SerialBackend(dev.port, **(backend or {})) as b:
+    device = {"command_timeout_ms": round(CALM * 1000), **device}
+    options = {"silence_timeout": CALM, **(backend or {})}
+    with FakeDeviceThread(mode=mode, **device) as dev, SerialBackend(dev.port, **options) as b:
         yield b
 
 
@@ -207,7 +214,7 @@ def sample(t_us: int) -> P.SampleMsg:
 @pytest.fixture
 def scripted() -> Iterator[tuple[ScriptedDevice, SerialBackend]]:
     dev = ScriptedDevice()
-    b = SerialBackend(dev.port, handshake_timeout=BOUND)
+    b = SerialBackend(dev.port, handshake_timeout=BOUND, silence_timeout=CALM)
     try:
         opener = threading.Thread(target=b.open, name="test-opener")
         opener.start()
@@ -263,14 +270,15 @@ def test_port_failure_is_an_io_fault_then_an_error(scripted) -> None:
 
 
 def test_fake_device_runs_as_a_process() -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "sava_ros.hardware.fake_device", "--pty", "--mode", "normal"],
+    proc = subprocess.Popen([sys.executable, "-m", "sava_ros.hardware.fake_device", "--pty", "--mode", "normal",
+                             "--command-timeout-ms", str(round(CALM * 1000))],
                             stdout=subprocess.PIPE, text=True)
     try:
         ready, _, _ = select.select([proc.stdout], [], [], 60.0)  # first start may compile the plant
         assert ready, "the fake device printed no port"
         port = proc.stdout.readline().strip()
         assert port.startswith("/dev/")
-        with SerialBackend(port, handshake_timeout=BOUND) as b:
+        with SerialBackend(port, handshake_timeout=BOUND, silence_timeout=CALM) as b:
             run = Run().drive(b, lambda r: len(r.samples) >= 20)
         assert run.faults == []
     finally:
@@ -290,7 +298,7 @@ def test_device_limits_are_compared_with_the_host_parameters() -> None:
         d = b.device
         assert device_mismatches(d, params) == []  # the fake device is built from the same parameters
         assert b.line_load(d) == pytest.approx(200 * 68 * 10 / 115200)  # > 1: a real UART needs more baud
-    other = params.replace(sava_seat=replace(params.sava_seat, A_vmax=2 * params.sava_seat.A_vmax))
+    other = params.replace(sava_seat=replace(params.sava_seat, A_vmax=1.1 * params.sava_seat.A_vmax))
     problems = device_mismatches(d, other)
     assert any(p.startswith("valve_seat: device maximum area") for p in problems)
     assert device_mismatches(d, params, failsafe=np.array([1e-6, 1e-6]))[0].startswith("valve_seat: device fail")

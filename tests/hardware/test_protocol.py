@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import re
 import struct
 import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -62,6 +64,30 @@ def test_golden_frame() -> None:
     body = bytes([0x10, 0x02, 0x01, 0x08]) + struct.pack("<2f", 5.0e-6, 8.0e-6)
     assert wire == b"\x00" + P.cobs_encode(body + struct.pack("<I", zlib.crc32(body))) + b"\x00"
     assert wire.hex(" ") == "00 11 10 02 01 08 ac c5 a7 36 bd 37 06 37 30 12 df 12 00"
+
+
+GOLDEN = [
+    (P.HelloRequest(), 0, "00 02 01 01 03 02 01 05 29 97 01 60 00"),
+    (P.Ack(0x0102, 0x10), 5, "00 03 c0 05 09 03 02 01 10 e3 8b 21 14 00"),
+    (P.SampleMsg(t_us=1000, cmd_seq=0x0102, status=0, mask=0b11, values=(0.001, -0.002)), 6,
+     "00 03 90 06 04 15 e8 03 01 01 01 01 01 03 02 01 02 03 0d 6f 12 83 3a 6f 12 03 bb bf 54 f8 04 00"),
+]
+
+
+@pytest.mark.parametrize(("msg", "seq", "wire"), GOLDEN)
+def test_more_golden_frames(msg: P.Message, seq: int, wire: str) -> None:
+    assert P.encode(msg, seq).hex(" ") == wire
+
+
+def test_the_golden_frames_in_the_docs_are_valid_frames() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "hardware.md").read_text()
+    table = doc[doc.index("Golden frames"):doc.index("### 2.3")]
+    wires = re.findall(r"`(00(?: [0-9a-f]{2})+)`", table)
+    assert len(wires) == 4
+    for wire in wires:
+        data = bytes.fromhex(wire)
+        (frame,) = P.FrameParser().feed(data)
+        assert P.encode(P.decode(frame), frame.seq) == data
 
 
 @given(st.binary(max_size=1200))

@@ -22,9 +22,13 @@ from sava_ros.control.base import Controller
 from sava_ros.errors import ParameterError
 from sava_ros.models.layout import StateLayout, layout_for
 from sava_ros.models.params import PlantParams
-from sava_ros.safety import CommandGuard, GuardStatus
+from sava_ros.safety import CommandGuard, GuardState, GuardStatus
 from sava_ros.sim.step import Plant
 
+#: Realtime: most missed periods integrated in one tick before the plant stops catching up.
+MAX_CATCH_UP = 50
+#: Lockstep: most road samples held ahead of the current period (bounded memory).
+ROAD_AHEAD_LIMIT = 10_000
 #: Latency samples kept for the percentiles (a ring buffer: memory stays flat on long runs).
 LATENCY_WINDOW = 20_000
 
@@ -79,7 +83,8 @@ class PlantLoop:
         self.n_steps = round(duration * params.integration.control_rate_hz)
         self.latency = LatencyStats()
         self.counters = PlantCounters()
-        self._road: tuple[int, tuple[float, float]] | None = None  # (stamp_ns, sample)
+        self._road: tuple[float, float] | None = None  # the sample the current period uses
+        self._road_ahead: dict[int, tuple[float, float]] = {}  # lockstep: samples by stamp, read ahead
         self._cmd_stamp_ns: int | None = None
 
     @property
@@ -99,42 +104,92 @@ class PlantLoop:
         return self.counters.steps >= self.n_steps
 
     def road_sample(self) -> tuple[float, float]:
-        return self._road[1] if self._road is not None else (0.0, 0.0)
+        if self.mode is Mode.LOCKSTEP:
+            return self._road_ahead.get(self.t_ns, (0.0, 0.0))
+        return self._road if self._road is not None else (0.0, 0.0)
 
-    def state_message(self) -> JointArrays:
-        """/sava/state of the current period (stamp t_k)."""
-        return pack_state(self.params, self.plant.x, self.road_sample(), self.t_ns)
+    def state_message(self, stamp_ns: int | None = None) -> JointArrays:
+        """/sava/state of the current period, stamped t_k (lockstep) or ``stamp_ns`` (realtime: wall time)."""
+        return pack_state(self.params, self.plant.x, self.road_sample(), self.t_ns if stamp_ns is None else stamp_ns)
 
     def offer_road(self, stamp_ns: int, sample: tuple[float, float]) -> None:
-        if self.mode is Mode.REALTIME or stamp_ns == self.t_ns:
-            self._road = (stamp_ns, sample)
+        """Realtime: the newest sample is used. Lockstep: samples for this and later periods are kept
+        (the road node streams ahead of the clock, so the road is off the critical path)."""
+        if self.mode is Mode.REALTIME:
+            self._road = sample
+        elif stamp_ns >= self.t_ns and len(self._road_ahead) < ROAD_AHEAD_LIMIT:
+            self._road_ahead[stamp_ns] = sample
 
-    def offer_command(self, stamp_ns: int, areas: np.ndarray, now_s: float) -> bool:
-        """A command answering the state stamped ``stamp_ns`` arrived at ``now_s`` (plant clock)."""
+    def offer_command(self, stamp_ns: int, areas: np.ndarray, now_s: float, *,
+                      latency_s: float | None = None) -> bool:
+        """A command answering the state stamped ``stamp_ns`` arrived at ``now_s`` (the guard's clock).
+
+        The latency is ``now_s - stamp`` unless given (lockstep measures it on the wall clock).
+        """
         if self.mode is Mode.LOCKSTEP and stamp_ns != self.t_ns:
             self.counters.stale_commands += 1
             return False
         accepted = self.guard.submit(areas, now_s)
-        self.latency.add(now_s - s_from_ns(stamp_ns))
+        self.latency.add(now_s - s_from_ns(stamp_ns) if latency_s is None else latency_s)
         if accepted:
             self._cmd_stamp_ns = stamp_ns
         return accepted
 
     def ready(self) -> bool:
         """Lockstep: the road sample and an accepted command for the current period are in."""
-        return (not self.done and self._road is not None and self._road[0] == self.t_ns
-                and self._cmd_stamp_ns == self.t_ns)
+        return not self.done and self.t_ns in self._road_ahead and self._cmd_stamp_ns == self.t_ns
 
     def step(self, now_s: float | None = None) -> np.ndarray:
         """Advance one period with the valves the safety layer allows now; returns the areas applied."""
         clock = self.t if now_s is None else now_s
         areas = self.guard.output(clock)
-        self.plant.advance(areas, self.road_sample())
+        sample = self.road_sample()
+        self._road_ahead.pop(self.t_ns, None)
+        self.plant.advance(areas, sample)
         self.counters.steps += 1
         return areas
 
     def guard_status(self, now_s: float | None = None) -> GuardStatus:
         return self.guard.status(self.t if now_s is None else now_s)
+
+    def realtime_tick(self, elapsed_s: float, now_s: float) -> int:
+        """Realtime: integrate the periods due after ``elapsed_s`` of wall time (at least one, at most
+        MAX_CATCH_UP); a tick that finds more than one period due counts the extra ones as deadline
+        misses. Returns the number of steps taken."""
+        due = int(elapsed_s / self.params.integration.dt) + 1
+        behind = due - self.counters.steps
+        if behind > 1:
+            self.counters.deadline_misses += behind - 1
+        n = 0
+        for _ in range(max(1, min(behind, MAX_CATCH_UP))):
+            if self.done:
+                break
+            self.step(now_s=now_s)
+            n += 1
+        return n
+
+    def report(self, now_s: float, wall_s: float, *, started: bool) -> tuple[str, str, dict[str, object]]:
+        """(level, message, values) of the plant's diagnostics; values also form the run summary."""
+        c = self.counters
+        g = self.guard_status(now_s)
+        lat = self.latency.percentiles()
+        values: dict[str, object] = {
+            "mode": self.mode.value, "steps": c.steps, "sim_time_s": round(self.t, 9), "wall_s": round(wall_s, 4),
+            "steps_per_s": round(c.steps / wall_s, 1) if wall_s > 0 else 0.0,
+            "deadline_misses": c.deadline_misses, "deadline_miss_rate": round(c.deadline_misses / max(1, c.steps), 6),
+            "stale_commands": c.stale_commands, "latency_p50_ms": round(1e3 * lat["p50"], 4),
+            "latency_p99_ms": round(1e3 * lat["p99"], 4), "latency_max_ms": round(1e3 * lat["max"], 4),
+            "commands_accepted": g.accepted, "commands_clamped": g.clamped, "watchdog_timeouts": g.timeouts,
+            "guard_state": g.state.value,
+            **{f"rejected_{reason}": n for reason, n in sorted(g.rejected.items())},
+        }
+        if not started:
+            return "warn", "waiting for peers", values
+        if g.state in (GuardState.TIMEOUT, GuardState.ESTOP):
+            return "error", f"{g.state.value}: valves at the fail-safe opening", values
+        if g.state is GuardState.WAITING:
+            return "warn", "no valid command yet: valves at the fail-safe opening", values
+        return "ok", "running", values
 
 
 class ControllerLoop:

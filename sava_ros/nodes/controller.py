@@ -1,0 +1,100 @@
+"""``sava-controller``: subscribes to /sava/state, runs the chosen controller, publishes /sava/valve_cmd.
+
+Lockstep: one command per state message (one per control period of sim time), stamped with the
+state's stamp. Realtime: a wall-clock timer at the control rate commands from the newest state; when
+that state is older than ``max_state_age`` it stops commanding and says so, and the plant's watchdog
+takes the valves to fail-safe. The logic is :class:`sava_ros.sim.loops.ControllerLoop`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from sava_ros.contract import DIAGNOSTICS, STATE, VALVE_CMD, pack_command, s_from_ns, unpack_state
+from sava_ros.control import make_controller
+from sava_ros.control.lyapunov import LyapunovGains
+from sava_ros.errors import ControlError
+from sava_ros.models.layout import layout_for
+from sava_ros.models.params import PlantParams
+from sava_ros.nodes.messages import diagnostics, from_msg, to_msg
+from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters
+from sava_ros.runconfig import ControllerRunConfig
+from sava_ros.sim.loops import ControllerLoop, Mode
+
+
+class ControllerNode(Node):
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__("sava_controller")
+        declare_dataclass_parameters(self, PlantParams)
+        declare_dataclass_parameters(self, ControllerRunConfig)
+        params: PlantParams = read_dataclass_parameters(self, PlantParams)
+        self.cfg: ControllerRunConfig = read_dataclass_parameters(self, ControllerRunConfig)
+        options = {}
+        if self.cfg.gains_file:
+            if self.cfg.controller != "lyapunov":
+                raise ControlError("gains_file applies to the lyapunov controller only")
+            options["gains"] = LyapunovGains.load(self.cfg.gains_file)
+        controller = make_controller(self.cfg.controller, params, self.cfg.case, **options)
+        self.layout = layout_for(params.model)
+        self.loop = ControllerLoop(controller, self.layout, max_state_age=self.cfg.max_state_age)
+        self.lockstep = self.cfg.mode is Mode.LOCKSTEP
+        self.pub = self.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
+        self.create_subscription(JointState, STATE.name, self._on_state, qos_profile(STATE.qos))
+        if not self.lockstep:
+            self.create_timer(params.integration.dt, self._on_timer)
+        self.create_timer(self.cfg.diagnostics_period, self._publish_diagnostics)
+        self.get_logger().info(f"{controller.name} controller, case {self.cfg.case}, {self.cfg.mode.value}")
+
+    def _now_s(self) -> float:
+        return s_from_ns(self.get_clock().now().nanoseconds)
+
+    def _on_state(self, msg: JointState) -> None:
+        arrays = from_msg(msg)
+        try:
+            x = unpack_state(self.layout, arrays)
+        except KeyError as err:
+            self.get_logger().error(f"state message lacks entry {err}: is the plant running the "
+                                    f"{self.layout.kind.value} model?", throttle_duration_sec=1.0)
+            return
+        now = s_from_ns(arrays.stamp_ns) if self.lockstep else self._now_s()
+        self.loop.offer_state(x, arrays.stamp_ns, now)
+        if self.lockstep:
+            self._publish(now)
+
+    def _on_timer(self) -> None:
+        self._publish(self._now_s())
+
+    def _publish(self, now: float) -> None:
+        out = self.loop.command(now)
+        if out is None:
+            if self.loop.stale_skips:
+                self.get_logger().warn(f"state is {1e3 * self.loop.state_age(now):.1f} ms old (max "
+                                       f"{1e3 * self.cfg.max_state_age:g} ms): not commanding",
+                                       throttle_duration_sec=1.0)
+            return
+        areas, stamp = out
+        self.pub.publish(to_msg(pack_command(areas, stamp)))
+
+    def _publish_diagnostics(self) -> None:
+        now = self._now_s()
+        age = self.loop.state_age(now)
+        stale = age > self.cfg.max_state_age and not self.lockstep
+        values = {"commands": self.loop.commands, "stale_skips": self.loop.stale_skips, "state_age_s": age}
+        self.diag_pub.publish(diagnostics(self.get_clock().now().nanoseconds, "sava/controller",
+                                          "warn" if stale else "ok", "state stale: not commanding" if stale
+                                          else "running", values))
+
+
+def main(args: list[str] | None = None) -> None:
+    from sava_ros.nodes.runtime import run_node
+
+    sys.exit(run_node(ControllerNode, args))
+
+
+if __name__ == "__main__":
+    main()

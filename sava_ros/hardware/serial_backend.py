@@ -323,7 +323,7 @@ class SerialBackend(BackendBase):
     def _on_frame(self, frame: P.Frame, now: float) -> None:
         if self._silent:
             self._silent = False
-            self._fault(FaultCode.SILENCE, "the device is talking again")
+            self._fault(FaultCode.SILENCE, "silence ended: the device is sending again")
         try:
             msg = P.decode(frame)
         except HardwareError as err:

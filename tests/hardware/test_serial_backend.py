@@ -303,3 +303,15 @@ def test_device_limits_are_compared_with_the_host_parameters() -> None:
     assert any(p.startswith("valve_seat: device maximum area") for p in problems)
     assert device_mismatches(d, params, failsafe=np.array([1e-6, 1e-6]))[0].startswith("valve_seat: device fail")
     assert sample_frame_bytes((1 << 11) - 1) == 68  # docs/hardware.md's bandwidth figure
+
+
+def test_unread_samples_overrun_the_queue_and_are_counted() -> None:
+    with rig(backend={"max_queue": 3}) as b:
+        run = Run()
+        deadline = time.monotonic() + BOUND
+        while FaultCode.OVERRUN not in run.codes():  # nobody reads: the device keeps sampling
+            assert time.monotonic() < deadline
+            run.faults += b.faults()
+            time.sleep(0.02)
+        diag = b.diagnostics()
+        assert int(diag["overruns"]) > 0 and int(diag["samples"]) - int(diag["overruns"]) <= 3

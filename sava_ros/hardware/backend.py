@@ -170,13 +170,15 @@ class BackendBase(ABC):
         self.close()
 
 
-def state_from_sample(sample: Sample, layout: StateLayout = LUMPED) -> JointArrays:
+def state_from_sample(sample: Sample, layout: StateLayout = LUMPED, *, stamp_ns: int | None = None) -> JointArrays:
     """The /sava/state arrays a rig can fill from one sample; NaN where the rig cannot measure.
 
     Body positions and velocities are absolute (inertial) quantities no rig sensor gives: NaN. Body
     efforts are the accelerometers (NaN for bodies without one, e.g. the ISO human masses); actuator
-    entries are stroke / stroke rate / dP; valve positions the area feedback. The stamp is the device
-    time. See docs/hardware.md for what this means for the full-state Lyapunov controller.
+    entries are stroke / stroke rate / dP; valve positions the area feedback. The stamp defaults to the
+    host receive time (``time.time_ns()``, the ROS system clock), so that the command's stamp, the guard's
+    clock and the other topics of a bag share one time base; the device time stays in the Sample. See
+    docs/hardware.md for what this means for the full-state Lyapunov controller.
     """
     names = state_names(layout)
     index = {n: k for k, n in enumerate(names)}
@@ -189,7 +191,7 @@ def state_from_sample(sample: Sample, layout: StateLayout = LUMPED) -> JointArra
         position[k], velocity[k], effort[k] = sample.stroke[i], sample.stroke_rate[i], sample.pressure[i]
     for i, name in enumerate(VALVE_ENTRIES):
         position[index[name]] = sample.valve_area[i]
-    return JointArrays(names, position, velocity, effort, sample.t_device_ns)
+    return JointArrays(names, position, velocity, effort, sample.t_host_ns if stamp_ns is None else stamp_ns)
 
 
 # ------------------------------------------------------------------------------------------ registry

@@ -37,7 +37,8 @@ def test_sample_rejects_wrong_shapes() -> None:
 @pytest.mark.parametrize("layout", [LUMPED, ISO])
 def test_state_from_sample_fills_what_a_rig_measures(layout) -> None:
     msg = state_from_sample(a_sample(), layout)
-    assert msg.names == state_names(layout) and msg.stamp_ns == 7
+    assert msg.names == state_names(layout) and msg.stamp_ns == 9  # host time: the ROS clock
+    assert state_from_sample(a_sample(), layout, stamp_ns=5).stamp_ns == 5
     k = {n: i for i, n in enumerate(msg.names)}
     assert [msg.position[k[n]] for n in ACTUATOR_ENTRIES] == [1, 2]
     assert [msg.velocity[k[n]] for n in ACTUATOR_ENTRIES] == [3, 4]

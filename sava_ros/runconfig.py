@@ -5,6 +5,7 @@ default, unit and range is defined once, here (the physical parameters are in ``
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 from sava_ros.errors import ParameterError
@@ -55,3 +56,33 @@ class RoadRunConfig(Validated):
     def _check(self) -> None:
         if not self.road:
             raise ParameterError("road", "must name a road profile")
+
+
+@dataclass(frozen=True)
+class RecorderRunConfig(Validated):
+    path: str = field(default="", metadata={
+        "unit": "-", "doc": "bag directory to create (must not exist, or be empty)", "source": "-"})
+    topics: tuple[str, ...] = field(default=(), metadata={
+        "unit": "-", "doc": "topics to record (empty: every topic of the contract and every discovered topic "
+        "of a known type)", "source": "-"})
+    regex: str = field(default="", metadata={"unit": "-", "doc": "also record discovered topics matching this "
+                                                                 "regular expression", "source": "-"})
+    exclude: str = field(default="", metadata={"unit": "-", "doc": "never record topics matching this regular "
+                                                                   "expression", "source": "-"})
+    compression: str = field(default="zstd", metadata={"unit": "-", "doc": "chunk compression: zstd, lz4 or none",
+                                                       "source": "-"})
+    split_size_mb: float = param_field(0.0, "MiB", "start a new file past this size (0: never)", ge=0.0, source="-")
+    split_duration_s: float = param_field(0.0, "s", "start a new file past this duration (0: never)", ge=0.0,
+                                          source="-")
+    discovery_period: float = param_field(1.0, "s", "how often new topics are looked for", gt=0.0, source="-")
+
+    def _check(self) -> None:
+        if not self.path:
+            raise ParameterError("path", "the recorder needs a bag directory: -p path:=bags/NAME")
+        if self.compression not in ("zstd", "lz4", "none"):
+            raise ParameterError("compression", f"must be zstd, lz4 or none, got {self.compression!r}")
+        for name in ("regex", "exclude"):
+            try:
+                re.compile(getattr(self, name))
+            except re.error as err:
+                raise ParameterError(name, f"is not a valid regular expression: {err}") from err

@@ -1,0 +1,98 @@
+"""``sava-recorder``: records the graph's traffic into a rosbag2-compatible MCAP bag (``sava_ros.bag``).
+
+Raw (serialized) subscriptions: nothing is decoded on the hot path; the bytes go to the writer with
+log time = receive time and publish time = send time, both from the middleware. The contract's topics
+are subscribed at start (so the first message is not lost); other topics of a known type are picked up
+by discovery when they match ``regex`` (or when no topic list is given). Ctrl-C / SIGTERM close the bag
+with its summary, index and metadata.yaml.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+from typing import Any
+
+from rclpy.node import Node
+
+from sava_ros.bag import BagWriter
+from sava_ros.bag.errors import BagSchemaError
+from sava_ros.contract import ALL_TOPICS, TOPICS_BY_NAME, QosSpec
+from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters
+from sava_ros.runconfig import RecorderRunConfig
+
+
+def message_class(type_name: str) -> Any:
+    """``pkg/msg/Type`` -> the generated Python class."""
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class RecorderNode(Node):
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__("sava_recorder")
+        declare_dataclass_parameters(self, RecorderRunConfig)
+        self.cfg: RecorderRunConfig = read_dataclass_parameters(self, RecorderRunConfig)
+        mb = self.cfg.split_size_mb
+        self.writer = BagWriter(self.cfg.path, compression=self.cfg.compression,
+                                split_size_bytes=int(mb * 2**20) if mb > 0 else None,
+                                split_duration_s=self.cfg.split_duration_s or None)
+        self._exclude = re.compile(self.cfg.exclude) if self.cfg.exclude else None
+        self._regex = re.compile(self.cfg.regex) if self.cfg.regex else None
+        self.counts: dict[str, int] = {}
+        wanted = self.cfg.topics or tuple(t.name for t in ALL_TOPICS)
+        for name in wanted:
+            topic = TOPICS_BY_NAME.get(name)
+            if topic is not None:
+                self._record(name, topic.type, topic.qos)
+        self._discover_all = not self.cfg.topics
+        self.create_timer(self.cfg.discovery_period, self._discover)
+        self.get_logger().info(f"recording {len(self.counts)} topics to {self.cfg.path}")
+
+    def _record(self, name: str, type_name: str, qos: QosSpec) -> None:
+        if name in self.counts or (self._exclude and self._exclude.search(name)):
+            return
+        try:
+            self.writer.add_topic(name, type_name, qos)
+            cls = message_class(type_name)
+        except (BagSchemaError, ImportError, AttributeError, ValueError) as err:
+            self.get_logger().warn(f"not recording {name} ({type_name}): {err}")
+            self.counts[name] = -1  # do not try again
+            return
+        self.counts[name] = 0
+
+        def on_message(data: bytes, info: dict[str, Any], topic: str = name) -> None:
+            self.writer.write(topic, data, log_time_ns=info["received_timestamp"],
+                              publish_time_ns=info["source_timestamp"])
+            self.counts[topic] += 1
+
+        self.create_subscription(cls, name, on_message, qos_profile(qos), raw=True)
+
+    def _discover(self) -> None:
+        for name, types in self.get_topic_names_and_types():
+            if name in self.counts or not types:
+                continue
+            if self._discover_all or (self._regex and self._regex.search(name)):
+                self._record(name, types[0], QosSpec())
+
+    def destroy_node(self) -> None:
+        self.writer.close()
+        recorded = {k: v for k, v in self.counts.items() if v >= 0}
+        line = (f"bag {self.cfg.path} closed: {sum(recorded.values())} messages "
+                + ", ".join(f"{k}={v}" for k, v in sorted(recorded.items())))
+        if self.context.ok():
+            self.get_logger().info(line)
+        else:  # after Ctrl-C the logger's /rosout publisher is gone
+            print(f"[INFO] [sava_recorder]: {line}", file=sys.stderr, flush=True)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    from sava_ros.nodes.runtime import run_node
+
+    sys.exit(run_node(RecorderNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -18,6 +18,7 @@ from sava_ros.hardware.errors import (
     ProtocolError,
     VersionMismatchError,
 )
+from sava_ros.hardware.options import ResetPolicy, SerialOptions, SimOptions
 
 __all__ = [
     "BACKENDS",
@@ -28,7 +29,10 @@ __all__ = [
     "FaultCode",
     "HardwareError",
     "ProtocolError",
+    "ResetPolicy",
     "Sample",
+    "SerialOptions",
+    "SimOptions",
     "ValveBackend",
     "VersionMismatchError",
     "make_backend",

@@ -15,13 +15,12 @@ import math
 import threading
 import time
 from collections import deque
-from typing import Literal
 
 import numpy as np
 import serial
 
 from sava_ros.contract import VALVE_ENTRIES
-from sava_ros.errors import CommandRejectedError, ParameterError
+from sava_ros.errors import CommandRejectedError
 from sava_ros.hardware import protocol as P
 from sava_ros.hardware.backend import CHANNELS, BackendBase, Fault, FaultCode, Sample
 from sava_ros.hardware.errors import (
@@ -30,6 +29,7 @@ from sava_ros.hardware.errors import (
     HardwareError,
     VersionMismatchError,
 )
+from sava_ros.hardware.options import ResetPolicy, SerialOptions
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
 
@@ -76,7 +76,8 @@ def device_mismatches(hello: P.Hello, params: PlantParams, *, failsafe: np.ndarr
 
 
 class SerialBackend(BackendBase):
-    """The serial-line rig. All times in seconds; see the module doc for the fault handling.
+    """The serial-line rig. All times in seconds; see the module doc for the fault handling. Options and
+    their defaults are those of :class:`~sava_ros.hardware.options.SerialOptions` (validated there).
 
     ``read_timeout`` bounds how long the reader thread blocks in one read (and so how fast close() is);
     ``handshake_timeout`` how long open() waits for the HELLO; ``silence_timeout`` how long without any
@@ -85,29 +86,26 @@ class SerialBackend(BackendBase):
     :class:`DeviceResetError` (for experiments that a reset invalidates) instead of carrying on.
     """
 
-    def __init__(self, port: str, *, baudrate: int = 115200, read_timeout: float = 0.02,
-                 handshake_timeout: float = 2.0, silence_timeout: float = 0.25, max_queue: int = 1000,
-                 on_reset: Literal["recover", "raise"] = "recover") -> None:
-        for name, value in (("read_timeout", read_timeout), ("handshake_timeout", handshake_timeout),
-                            ("silence_timeout", silence_timeout)):
-            if not value > 0:
-                raise ParameterError(name, f"must be > 0 s, got {value!r}")
-        if on_reset not in ("recover", "raise"):
-            raise ParameterError("on_reset", f"must be 'recover' or 'raise', got {on_reset!r}")
-        if not max_queue >= 1:
-            raise ParameterError("max_queue", f"must be >= 1, got {max_queue!r}")
+    def __init__(self, port: str, *, baudrate: int = SerialOptions.baudrate,
+                 read_timeout: float = SerialOptions.read_timeout,
+                 handshake_timeout: float = SerialOptions.handshake_timeout,
+                 silence_timeout: float = SerialOptions.silence_timeout, max_queue: int = SerialOptions.max_queue,
+                 on_reset: ResetPolicy | str = SerialOptions.on_reset) -> None:
+        self.options = SerialOptions(port=port, baudrate=baudrate, read_timeout=read_timeout,
+                                     handshake_timeout=handshake_timeout, silence_timeout=silence_timeout,
+                                     max_queue=max_queue, on_reset=ResetPolicy(on_reset))
         self.port = port
         self.baudrate = baudrate
         self.read_timeout = read_timeout
         self.handshake_timeout = handshake_timeout
         self.silence_timeout = silence_timeout
-        self.on_reset = on_reset
+        self.on_reset = self.options.on_reset
         self._ser: serial.Serial | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._write_lock = threading.RLock()
         self._cond = threading.Condition()  # guards everything below that the reader thread changes
-        self._samples: deque[Sample] = deque(maxlen=max_queue)
+        self._samples: deque[Sample] = deque(maxlen=self.options.max_queue)
         self._faults: deque[Fault] = deque(maxlen=MAX_PENDING_FAULTS)
         self._last_fault_t: dict[FaultCode, float] = {}
         self._reset_state()
@@ -396,7 +394,7 @@ class SerialBackend(BackendBase):
         self.counters["resets"] += 1
         self._fault(FaultCode.RESET, f"device reset: {why}; session restarted, the device is at its "
                     "fail-safe opening until the next command")
-        if self.on_reset == "raise":
+        if self.on_reset is ResetPolicy.RAISE:
             self._fail(DeviceResetError(f"device on {self.port} reset during the run ({why}); "
                                         "on_reset='raise' stops here: close and reopen to go on"))
 

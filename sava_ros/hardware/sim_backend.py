@@ -19,6 +19,7 @@ from sava_ros.contract import ACTUATOR_ENTRIES, VALVE_ENTRIES, ns_from_s, pack_s
 from sava_ros.errors import ParameterError
 from sava_ros.hardware.backend import ACCEL_BODIES, CHANNELS, BackendBase, Fault, Sample
 from sava_ros.hardware.errors import HardwareError
+from sava_ros.hardware.options import SimOptions
 from sava_ros.models.params import PlantParams
 from sava_ros.road import make_road
 from sava_ros.road.base import RoadProfile
@@ -31,12 +32,13 @@ class SimBackend(BackendBase):
     ``road`` is a :func:`~sava_ros.road.make_road` spec (or a built profile); ``noise`` maps channel names
     (:data:`~sava_ros.hardware.backend.CHANNELS`) to the standard deviation of white sensor noise in the
     channel's unit; ``valve_feedback=False`` models valves without position feedback (NaN areas).
+    Defaults are those of :class:`~sava_ros.hardware.options.SimOptions`.
     """
 
-    def __init__(self, params: PlantParams | None = None, *, road: str | RoadProfile = "swell",
-                 speed_kmh: float = 50.0, duration: float = 10.0, seed: int = 0,
-                 noise: Mapping[str, float] | None = None, valve_feedback: bool = True,
-                 x0: np.ndarray | None = None) -> None:
+    def __init__(self, params: PlantParams | None = None, *, road: str | RoadProfile = SimOptions.road,
+                 speed_kmh: float = SimOptions.speed_kmh, duration: float = SimOptions.duration,
+                 seed: int = SimOptions.seed, noise: Mapping[str, float] | None = None,
+                 valve_feedback: bool = SimOptions.valve_feedback, x0: np.ndarray | None = None) -> None:
         self.params = PlantParams() if params is None else params
         self.road = make_road(road, speed_kmh=speed_kmh, duration=duration, seed=seed) \
             if isinstance(road, str) else road

@@ -22,7 +22,7 @@ class ProtocolError(HardwareError):
     """Bytes that are not a valid frame or message (bad COBS, CRC mismatch, wrong length, unknown type).
 
     ``reason`` is a short key the frame parser counts by (``cobs``, ``crc``, ``length``, ``short``,
-    ``overlong``, ``payload``, ``type``).
+    ``overlong``, ``payload``, ``type``, ``value``).
     """
 
     def __init__(self, message: str, *, reason: str = "payload") -> None:

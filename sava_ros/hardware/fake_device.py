@@ -33,6 +33,7 @@ import numpy as np
 
 from sava_ros.hardware import protocol as P
 from sava_ros.hardware.backend import CHANNELS
+from sava_ros.hardware.errors import ProtocolError
 from sava_ros.hardware.sim_backend import SimBackend
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
@@ -143,9 +144,10 @@ class FakeDevice:
     def _handle(self, frame: P.Frame) -> None:
         try:
             msg = P.decode(frame)
-        except P.ProtocolError:
-            self._send(P.Nak(frame.seq, frame.type, P.NakReason.UNKNOWN_TYPE if frame.type not in P.MESSAGES
-                             else P.NakReason.BAD_LENGTH))
+        except ProtocolError as err:
+            reason = {"type": P.NakReason.UNKNOWN_TYPE, "value": P.NakReason.BAD_VALUE}.get(
+                err.reason, P.NakReason.BAD_LENGTH)
+            self._send(P.Nak(frame.seq, frame.type, reason))
             return
         if isinstance(msg, P.HelloRequest):
             if msg.major != self.major:
@@ -156,8 +158,7 @@ class FakeDevice:
                 if self._hello_due is None and not self.session:  # repeated requests do not postpone it
                     self._hello_due = time.monotonic() + self.late_delay
             else:
-                self.session = True
-                self._send(self._hello())
+                self._open_session()
         elif isinstance(msg, P.Command):
             if not self.session:
                 self._send(P.Nak(frame.seq, frame.type, P.NakReason.NO_SESSION))
@@ -171,13 +172,18 @@ class FakeDevice:
         else:
             self._send(P.Nak(frame.seq, frame.type, P.NakReason.UNKNOWN_TYPE))
 
+    def _open_session(self) -> None:
+        """A (new) session starts at the fail-safe opening: a command of an older session is void."""
+        self.session = True
+        self.last_cmd, self.last_cmd_seq = None, P.SEQ_UNKNOWN
+        self._send(self._hello())
+
     # ------------------------------------------------------------------------------------------ loop
 
     def _tick(self) -> None:
         if self._hello_due is not None and time.monotonic() >= self._hello_due:
             self._hello_due = None
-            self.session = True
-            self._send(self._hello())
+            self._open_session()
         if not self.session:
             return
         areas = self.failsafe if self._in_failsafe() else self.areas  # the device's own watchdog

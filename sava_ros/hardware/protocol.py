@@ -313,7 +313,7 @@ class Command:
         try:
             return cls(struct.unpack(f"<{len(payload) // 4}f", payload))
         except ValueError as err:
-            raise ProtocolError(str(err)) from err
+            raise ProtocolError(str(err), reason="value") from err
 
 
 @dataclass(frozen=True)

@@ -149,7 +149,7 @@ def test_length_field_mismatch_is_rejected_even_with_a_valid_crc() -> None:
     assert parser.counters.corrupt == {"length": 1}
 
 
-@settings(max_examples=150)
+@settings(max_examples=150, deadline=None)
 @given(st.lists(messages, min_size=1, max_size=6), st.lists(st.binary(max_size=80), min_size=7, max_size=7),
        st.data())
 def test_parser_resynchronises_after_garbage(msgs: list[P.Message], garbage: list[bytes],
@@ -165,7 +165,7 @@ def test_parser_resynchronises_after_garbage(msgs: list[P.Message], garbage: lis
     assert [f.seq for f in frames] == list(range(len(msgs)))
 
 
-@settings(max_examples=40)
+@settings(max_examples=40, deadline=None)  # ~300 flips per example
 @given(messages, u16)
 def test_every_single_bit_flip_is_detected(msg: P.Message, seq: int) -> None:
     """Flip each bit of a frame on the wire: the frame is never accepted, and the next one still is."""

@@ -315,3 +315,15 @@ def test_unread_samples_overrun_the_queue_and_are_counted() -> None:
             time.sleep(0.02)
         diag = b.diagnostics()
         assert int(diag["overruns"]) > 0 and int(diag["samples"]) - int(diag["overruns"]) <= 3
+
+
+def test_close_is_idempotent_and_the_backend_reopens() -> None:
+    with FakeDeviceThread(command_timeout_ms=round(CALM * 1000)) as dev:
+        b = SerialBackend(dev.port, silence_timeout=CALM)
+        for _ in range(2):
+            with b:
+                run = Run().drive(b, lambda r: len(r.samples) >= 5)
+                assert run.faults == []  # a new open is a new session, not a device reset
+            b.close()
+            with pytest.raises(HardwareError, match="not open"):
+                b.write_areas(A, 0.0)

@@ -66,9 +66,12 @@ class Topic:
 CONTROL_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=100)
 #: Diagnostics are periodic summaries; losing one is harmless.
 DIAG_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=10)
-#: /clock as rclpy's time source subscribes to it (reliable; rclpy's default clock QoS is depth 1 best effort
-#: compatible, a reliable publisher is compatible with both).
-CLOCK_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=10)
+#: /clock, one tick per period in lockstep: reliable (compatible with rclpy's time-source subscription) and as
+#: deep as the control topics so that a recorder lagging for a moment loses nothing.
+CLOCK_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=100)
+#: What the recorder subscribes with: a deep reader queue (history is not part of QoS compatibility), so a
+#: burst it cannot write at once waits in the queue instead of being overwritten.
+RECORDER_DEPTH = 10_000
 #: An emergency stop latches: late joiners must see it.
 ESTOP_QOS = QosSpec(reliability="reliable", durability="transient_local", history="keep_last", depth=1)
 

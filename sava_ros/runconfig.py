@@ -40,6 +40,8 @@ class ControllerRunConfig(Validated):
         "unit": "-", "doc": "Lyapunov gains YAML (empty: the packaged tuned gains)", "source": "-"})
     max_state_age: float = param_field(0.005, "s", "realtime: stop commanding when the newest state is older than this",
                               gt=0.0, source="-")
+    min_subscribers: int = param_field(1, "-", "hold the first command until /sava/valve_cmd has this many "
+                                       "subscribers (plant, recorder), so a recording misses nothing", ge=0, source="-")
     diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
 
 
@@ -51,7 +53,9 @@ class RoadRunConfig(Validated):
     speed_kmh: float = param_field(50.0, "km/h", "vehicle speed", gt=0.0, le=300.0, source="-")
     duration: float = param_field(5.0, "s", "length of random records", gt=0.0, source="-")
     seed: int = param_field(0, "-", "seed of random roads", ge=0, source="-")
-    rate_hz: float = param_field(1000.0, "Hz", "realtime: publishing rate (the control rate)", gt=0.0, source="-")
+    rate_hz: float = param_field(1000.0, "Hz", "publishing rate: the control rate", gt=0.0, source="-")
+    min_subscribers: int = param_field(1, "-", "hold the first sample until /sava/road has this many subscribers "
+                                       "(plant, recorder), so a recording misses nothing", ge=0, source="-")
 
     def _check(self) -> None:
         if not self.road:

@@ -18,6 +18,7 @@ from sava_ros.errors import SavaError
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sava_ros.cli.simulate",
     "sava_ros.cli.tune",
+    "sava_ros.cli.graph",
     "sava_ros.cli.bag",
     "sava_ros.cli.reproduce",
 )
@@ -42,6 +43,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SavaError as err:
         print(f"sava {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into head & co.
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"sava {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -11,7 +11,9 @@ from __future__ import annotations
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 
 from sava_ros.contract import DIAGNOSTICS, STATE, VALVE_CMD, pack_command, s_from_ns, unpack_state
@@ -42,6 +44,9 @@ class ControllerNode(Node):
         self.layout = layout_for(params.model)
         self.loop = ControllerLoop(controller, self.layout, max_state_age=self.cfg.max_state_age)
         self.lockstep = self.cfg.mode is Mode.LOCKSTEP
+        self._pending: JointState | None = None
+        self._retry: Timer | None = None
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub = self.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
         self.create_subscription(JointState, STATE.name, self._on_state, qos_profile(STATE.qos))
@@ -78,7 +83,22 @@ class ControllerNode(Node):
                                        throttle_duration_sec=1.0)
             return
         areas, stamp = out
-        self.pub.publish(to_msg(pack_command(areas, stamp)))
+        self._pending = to_msg(pack_command(areas, stamp))
+        self._flush()
+
+    def _flush(self) -> None:
+        """Publish the pending command once the publisher has min_subscribers (the recorder matched too)."""
+        if self._pending is None:
+            return
+        if self.pub.get_subscription_count() < self.cfg.min_subscribers:
+            if self._retry is None:
+                self._retry = self.create_timer(0.01, self._flush, clock=self._wall)
+            return
+        if self._retry is not None:
+            self.destroy_timer(self._retry)
+            self._retry = None
+        self.pub.publish(self._pending)
+        self._pending = None
 
     def _publish_diagnostics(self) -> None:
         now = self._now_s()

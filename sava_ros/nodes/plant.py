@@ -13,6 +13,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
@@ -30,6 +31,9 @@ from sava_ros.nodes.runtime import (
 )
 from sava_ros.runconfig import PlantRunConfig
 from sava_ros.sim.loops import Mode, PlantLoop
+
+#: At the end of a run, how long the plant waits for its subscribers to acknowledge every message.
+ACK_TIMEOUT_S = 2.0
 
 
 class PlantNode(Node):
@@ -113,18 +117,21 @@ class PlantNode(Node):
         self.loop.guard.estop(msg.data)
         self.get_logger().warn(f"emergency stop {'ACTIVE: valves fail-safe' if msg.data else 'released'}")
 
-    def _report(self) -> tuple[str, str, dict[str, object]]:
+    def report(self) -> tuple[str, str, dict[str, object]]:
         wall = ((self._finished or time.monotonic()) - self._started) if self._started else 0.0
         return self.loop.report(self._now_s(), wall, started=self._started is not None)
 
     def _publish_diagnostics(self) -> None:
-        level, message, values = self._report()
+        level, message, values = self.report()
         self.diag_pub.publish(diagnostics(self.get_clock().now().nanoseconds, "sava/plant", level, message, values))
 
     def _finish(self) -> None:
         self._finished = time.monotonic()
         self._publish_diagnostics()
-        self.get_logger().info("summary " + json.dumps(self._report()[2], sort_keys=True))
+        for pub in (self.state_pub, self.clock_pub, self.diag_pub):  # every subscriber has every message
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        self.get_logger().info("summary " + json.dumps(self.report()[2], sort_keys=True))
         raise SystemExit(0)
 
 

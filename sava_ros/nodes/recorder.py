@@ -9,16 +9,20 @@ with its summary, index and metadata.yaml.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import re
+import signal
 import sys
+import threading
+import time
 from typing import Any
 
 from rclpy.node import Node
 
 from sava_ros.bag import BagWriter
 from sava_ros.bag.errors import BagSchemaError
-from sava_ros.contract import ALL_TOPICS, TOPICS_BY_NAME, QosSpec
+from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, TOPICS_BY_NAME, QosSpec
 from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters
 from sava_ros.runconfig import RecorderRunConfig
 
@@ -41,6 +45,7 @@ class RecorderNode(Node):
         self._exclude = re.compile(self.cfg.exclude) if self.cfg.exclude else None
         self._regex = re.compile(self.cfg.regex) if self.cfg.regex else None
         self.counts: dict[str, int] = {}
+        self.total = 0
         wanted = self.cfg.topics or tuple(t.name for t in ALL_TOPICS)
         for name in wanted:
             topic = TOPICS_BY_NAME.get(name)
@@ -66,8 +71,10 @@ class RecorderNode(Node):
             self.writer.write(topic, data, log_time_ns=info["received_timestamp"],
                               publish_time_ns=info["source_timestamp"])
             self.counts[topic] += 1
+            self.total += 1
 
-        self.create_subscription(cls, name, on_message, qos_profile(qos), raw=True)
+        deep = dataclasses.replace(qos, history="keep_last", depth=max(qos.depth, RECORDER_DEPTH))
+        self.create_subscription(cls, name, on_message, qos_profile(deep), raw=True)
 
     def _discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
@@ -88,10 +95,47 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
-    from sava_ros.nodes.runtime import run_node
+#: On Ctrl-C / SIGTERM the recorder keeps taking what is queued until nothing arrived for DRAIN_IDLE_S
+#: (at most DRAIN_MAX_S), so the messages of a finished run that are still in flight reach the bag.
+DRAIN_IDLE_S = 0.3
+DRAIN_MAX_S = 5.0
 
-    sys.exit(run_node(RecorderNode, args))
+
+def main(args: list[str] | None = None) -> None:
+    """Like ``run_node``, but with its own signal handling so that the queue is drained before closing."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from sava_ros.errors import SavaError
+    from sava_ros.nodes.runtime import EXIT_SAVA_ERROR
+
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node: RecorderNode | None = None
+    code = 0
+    try:
+        node = RecorderNode(args)
+        exe = SingleThreadedExecutor()
+        exe.add_node(node)
+        while not stop.is_set():
+            exe.spin_once(timeout_sec=0.1)
+        t_stop = idle_since = time.monotonic()
+        while time.monotonic() - idle_since < DRAIN_IDLE_S and time.monotonic() - t_stop < DRAIN_MAX_S:
+            before = node.total
+            exe.spin_once(timeout_sec=0.05)
+            if node.total != before:
+                idle_since = time.monotonic()
+    except SavaError as err:
+        rclpy.logging.get_logger("sava_recorder").error(f"error: {err}")
+        code = EXIT_SAVA_ERROR
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
 
 
 if __name__ == "__main__":

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import sys
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
+from rclpy.timer import Timer
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from sava_ros.contract import CLOCK, ROAD, ns_from_s, pack_road, s_from_ns
@@ -33,20 +35,32 @@ class RoadNode(Node):
                               seed=self.cfg.seed)
         self.pub = self.create_publisher(JointState, ROAD.name, qos_profile(ROAD.qos))
         self._t0_ns: int | None = None
-        self._next_k = 0  # lockstep: next period to publish
+        self._next_k = self._k_now = 0  # lockstep: next period to publish, period of the last /clock
+        self._retry: Timer | None = None
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.cfg.mode is Mode.LOCKSTEP:
-            self.create_subscription(Clock, CLOCK.name, self._on_clock, qos_profile(CLOCK.qos))
+            self.create_subscription(ClockMsg, CLOCK.name, self._on_clock, qos_profile(CLOCK.qos))
         else:
             self.create_timer(1.0 / self.cfg.rate_hz, self._on_timer)
         self.get_logger().info(f"road {self.road.name} at {self.cfg.speed_kmh:g} km/h, {self.cfg.mode.value}")
 
-    def _on_clock(self, msg: Clock) -> None:
-        k_now = round(stamp_ns(msg.clock) * 1e-9 * self.cfg.rate_hz)
+    def _on_clock(self, msg: ClockMsg) -> None:
+        self._k_now = round(stamp_ns(msg.clock) * 1e-9 * self.cfg.rate_hz)
+        self._publish_ahead()
+
+    def _publish_ahead(self) -> None:
+        if self.pub.get_subscription_count() < self.cfg.min_subscribers:
+            if self._retry is None:  # a subscriber (the recorder) is still being matched: try again shortly
+                self._retry = self.create_timer(0.01, self._publish_ahead, clock=self._wall)
+            return
+        if self._retry is not None:
+            self.destroy_timer(self._retry)
+            self._retry = None
         dt = 1.0 / self.cfg.rate_hz
-        for k in range(max(self._next_k, k_now), k_now + LOOKAHEAD + 1):
+        for k in range(max(self._next_k, self._k_now), self._k_now + LOOKAHEAD + 1):
             t = k * dt  # exactly the simulators' control instant
             self.pub.publish(to_msg(pack_road(self.road.sample(t), ns_from_s(t))))
-        self._next_k = k_now + LOOKAHEAD + 1
+        self._next_k = self._k_now + LOOKAHEAD + 1
 
     def _on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds

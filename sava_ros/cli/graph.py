@@ -1,0 +1,73 @@
+"""``sava graph``: run the ROS 2 node graph (road, controller, plant, recorder) and summarise the run."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from sava_ros.cli.simulate import add_run_arguments, params_from_args
+from sava_ros.control.registry import make_controller
+from sava_ros.errors import SavaError
+from sava_ros.graph.runner import GraphConfig, run_graph
+from sava_ros.road import make_road
+from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
+from sava_ros.sim.loops import Mode
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("graph", help="run the ROS 2 node graph, optionally recording to a bag",
+                       description="Start the road, controller and plant nodes (and a recorder with --bag) in a "
+                                   "private DDS domain, run for --duration of simulated time, stop cleanly.")
+    add_run_arguments(p)
+    p.add_argument("--mode", choices=[m.value for m in Mode], default="lockstep",
+                   help="lockstep: sim time, deterministic, as fast as the graph allows; realtime: wall clock")
+    p.add_argument("--bag", type=Path, default=None, help="record every topic into this bag directory")
+    p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
+    p.add_argument("--single-process", action="store_true", help="run all nodes in one process")
+    p.add_argument("--command-timeout", type=float, default=PlantRunConfig.command_timeout,
+                   help="plant watchdog [s] (default %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="do not echo the nodes' logs")
+    p.set_defaults(func=run)
+
+
+def config_from_args(args: argparse.Namespace) -> GraphConfig:
+    params = params_from_args(args)
+    make_controller(args.controller, params, args.case)  # fail here, not in a node, on a bad name
+    make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
+    recorder = None
+    if args.bag is not None:
+        recorder = RecorderRunConfig(path=str(args.bag.resolve()), compression=args.compression)
+    mode = Mode(args.mode)
+    return GraphConfig(
+        params=params,
+        plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=args.command_timeout,
+                             min_state_subscribers=2 if recorder else 1),
+        controller=ControllerRunConfig(mode=mode, controller=args.controller, case=args.case,
+                                       min_subscribers=2 if recorder else 1),
+        road=RoadRunConfig(mode=mode, road=args.road, speed_kmh=args.speed_kmh, duration=args.duration,
+                           seed=args.seed, rate_hz=params.integration.control_rate_hz,
+                           min_subscribers=2 if recorder else 1),
+        recorder=recorder)
+
+
+def format_summary(s: dict[str, object]) -> str:
+    return (f"{s['mode']} run: {s['steps']} steps ({s['sim_time_s']} s simulated) in {s['wall_s']} s wall, "
+            f"{s['steps_per_s']} steps/s; state-to-command latency p50 {s['latency_p50_ms']} ms, "
+            f"p99 {s['latency_p99_ms']} ms, max {s['latency_max_ms']} ms; deadline misses {s['deadline_misses']} "
+            f"({100 * float(s['deadline_miss_rate']):.3f} %); commands accepted {s['commands_accepted']}, "
+            f"watchdog timeouts {s['watchdog_timeouts']}; DDS domain {s['domain_id']}")
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = config_from_args(args)
+    if args.bag is not None and not args.bag.parent.exists():
+        raise SavaError(f"directory {args.bag.parent} does not exist; create it first")
+    sink = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    summary = run_graph(cfg, sink=sink, single_process=args.single_process)
+    print(format_summary(summary))
+    if args.bag is not None:
+        from sava_ros.bag import format_info, info
+
+        print(format_info(info(args.bag)))
+    return 0

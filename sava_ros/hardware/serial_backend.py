@@ -319,9 +319,7 @@ class SerialBackend(BackendBase):
                 self._send_hello_req()  # recovers a device that reset and whose HELLO was lost
 
     def _on_frame(self, frame: P.Frame, now: float) -> None:
-        if self._silent:
-            self._silent = False
-            self._fault(FaultCode.SILENCE, "silence ended: the device is sending again")
+        self._silent = False  # the end of a silence is no fault: diagnostics()["silent"] shows it
         try:
             msg = P.decode(frame)
         except HardwareError as err:

@@ -31,6 +31,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from sava_ros.errors import ParameterError, SavaError
 from sava_ros.hardware import protocol as P
 from sava_ros.hardware.backend import CHANNELS
 from sava_ros.hardware.errors import ProtocolError
@@ -59,14 +60,20 @@ class FakeDevice:
     """
 
     def __init__(self, fd: int, *, mode: FaultMode | str = FaultMode.NORMAL, params: PlantParams | None = None,
-                 road: str = "swell", sample_rate_hz: int = 200, command_timeout_ms: int = 100,
-                 late_delay: float = 0.5, corrupt_every: int = 10, reset_after: int = 50,
+                 road: str = "swell", road_duration: float = 60.0, sample_rate_hz: int = 200,
+                 command_timeout_ms: int = 100, late_delay: float = 0.5, corrupt_every: int = 10, reset_after: int = 50,
                  silent_after: int = 50, sensor_mask: int = ALL_CHANNELS, device_id: int = 0x5A7A0001,
                  seed: int = 0) -> None:
+        for name, value, low in (("sample_rate_hz", sample_rate_hz, 1), ("command_timeout_ms", command_timeout_ms, 1),
+                                 ("corrupt_every", corrupt_every, 1), ("reset_after", reset_after, 1),
+                                 ("silent_after", silent_after, 0)):
+            if not value >= low:
+                raise ParameterError(name, f"must be >= {low}, got {value!r}")
         self.fd = fd
         self.mode = FaultMode(mode)
         self.params = PlantParams() if params is None else params
         self.road = road
+        self.road_duration = road_duration  # random roads are flat after their record
         self.sample_rate_hz = sample_rate_hz
         self.steps_per_sample = max(1, round(self.params.integration.control_rate_hz / sample_rate_hz))
         self.command_timeout_ms = command_timeout_ms
@@ -98,7 +105,7 @@ class FakeDevice:
         self.samples_sent = 0
         self.parser = P.FrameParser()
         self._hello_due: float | None = None
-        self.sim = SimBackend(self.params, road=self.road, seed=self._seed, duration=60.0)
+        self.sim = SimBackend(self.params, road=self.road, seed=self._seed, duration=self.road_duration)
         self.sim.open()
         self._send(self._hello())  # announce the boot
 
@@ -276,13 +283,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reset-after", type=int, default=50, help="reset mode: samples before the reset")
     ap.add_argument("--silent-after", type=int, default=50, help="silent mode: samples before silence")
     ap.add_argument("--road", default="swell", help="road spec of the simulated plant")
+    ap.add_argument("--road-duration", type=float, default=60.0, help="record length of random roads [s]")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     master, slave, path = open_pty()
-    device = FakeDevice(master, mode=args.mode, road=args.road, sample_rate_hz=args.rate,
-                        command_timeout_ms=args.command_timeout_ms, late_delay=args.late_delay,
-                        corrupt_every=args.corrupt_every, reset_after=args.reset_after,
-                        silent_after=args.silent_after, seed=args.seed)
+    try:
+        device = FakeDevice(master, mode=args.mode, road=args.road, road_duration=args.road_duration,
+                            sample_rate_hz=args.rate, command_timeout_ms=args.command_timeout_ms,
+                            late_delay=args.late_delay, corrupt_every=args.corrupt_every,
+                            reset_after=args.reset_after, silent_after=args.silent_after, seed=args.seed)
+    except SavaError as err:
+        os.close(master)
+        os.close(slave)
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

@@ -94,3 +94,13 @@ def test_a_new_session_starts_at_the_failsafe(host: Host) -> None:
     s = h.expect(P.SampleMsg, lambda m: m.cmd_seq == P.SEQ_UNKNOWN)
     assert s.status & P.Status.FAILSAFE
     np.testing.assert_allclose(s.channels()[9:], hello.failsafe, rtol=1e-6)
+
+
+def test_the_command_line_refuses_bad_options_in_one_line() -> None:
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "sava_ros.hardware.fake_device", "--pty", "--rate", "0"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip() == "error: sample_rate_hz: must be >= 1, got 0"

@@ -1,0 +1,357 @@
+"""A recorded graph run (a bag) as a :class:`~sava_ros.sim.result.SimResult`, plus the run's timing.
+
+The analysis modules work on SimResults, so a bag is turned into one and everything ``sava reproduce``
+computes applies to recordings unchanged. Pure: the bag is read with :func:`sava_ros.bag.open_bag` and
+decoded with the schemas stored in it (no rclpy).
+
+How the SimResult is rebuilt (the contract's layouts, ``sava_ros/contract.py``):
+
+* ``x[k]`` from the k-th ``/sava/state`` by stamp (``unpack_state``), ``t[k]`` its stamp [s];
+* ``cmd[k]`` from the ``/sava/valve_cmd`` stamped like state k (the command answering it, held over
+  [t_k, t_k+1)); a state nobody answered holds the previous command (the plant's zero-order hold), and
+  before the first command the passive opening (the safety layer's fail-safe);
+* ``road[k]`` from the ``/sava/road`` sample stamped t_k (lockstep streams it by period), else the newest
+  sample stamped before t_k (realtime), else (0, 0) as the plant assumes.
+
+Timing comes from the bag's two clocks: log time (the recorder's receive time) and publish time (the
+sender's), both on the host's clock, and from the stamps (sim time in lockstep, the plant's wall clock in
+realtime).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from sava_ros.bag import BagMessage, open_bag
+from sava_ros.bag.reader import problems_error
+from sava_ros.contract import (
+    CLOCK,
+    DIAGNOSTICS,
+    NS_PER_S,
+    ROAD,
+    STATE,
+    VALVE_CMD,
+    JointArrays,
+    s_from_ns,
+    unpack_command,
+    unpack_road,
+    unpack_state,
+)
+from sava_ros.control.base import Case
+from sava_ros.errors import BagError, SavaError
+from sava_ros.models import sava as hyd
+from sava_ros.models.layout import ModelKind, layout_for
+from sava_ros.models.params import PlantParams
+from sava_ros.sim.result import SimResult
+
+#: A log-time interval longer than this many median intervals counts as a gap.
+GAP_FACTOR = 3.0
+#: A state stamp step longer than this many nominal periods means periods are missing from the record.
+MISSING_PERIOD_FACTOR = 1.5
+#: Stamps within this of the log times are on the wall clock (realtime); sim-time stamps start near 0.
+WALL_CLOCK_STAMP_S = 60.0
+#: Entry names only the ISO (TEST 2) state carries.
+ISO_BODIES = ("human_upper", "human_lower")
+
+Mode = Literal["lockstep", "realtime"]
+
+
+class RecordedRunError(SavaError, ValueError):
+    """A bag holds no usable graph run (no /sava/state, or states of another model than asked)."""
+
+
+class RecordedRunWarning(UserWarning):
+    """A bag was damaged or incomplete; the run was rebuilt from what could be read."""
+
+
+@dataclass(frozen=True)
+class Percentiles:
+    """p50, p99, max and mean of a set of durations [ms], and how many there were."""
+
+    count: int
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+    mean_ms: float
+
+    @classmethod
+    def of_ns(cls, values_ns: np.ndarray) -> Percentiles:
+        v = np.asarray(values_ns, dtype=np.float64) * 1e-6
+        if v.size == 0:
+            nan = float("nan")
+            return cls(0, nan, nan, nan, nan)
+        p50, p99 = np.percentile(v, [50, 99])
+        return cls(int(v.size), float(p50), float(p99), float(np.max(v)), float(np.mean(v)))
+
+
+@dataclass(frozen=True)
+class TopicTiming:
+    """Achieved rate and gaps of one topic, by log time (the recorder's receive clock)."""
+
+    topic: str
+    count: int
+    span_s: float
+    rate_hz: float
+    interval: Percentiles
+    gaps: int
+    """Intervals longer than GAP_FACTOR median intervals."""
+
+
+@dataclass(frozen=True)
+class NodeDiagnostics:
+    """The last /diagnostics status a node (status name, e.g. ``sava/plant``) published."""
+
+    name: str
+    level: int
+    message: str
+    stamp_ns: int
+    values: Mapping[str, str]
+
+
+@dataclass(frozen=True)
+class RunTiming:
+    """How the recorded run behaved in time."""
+
+    mode: Mode
+    """lockstep when /clock was recorded (stamps are sim time), realtime otherwise."""
+    counts: Mapping[str, int]
+    """Messages per topic (every topic of the bag)."""
+    topics: Mapping[str, TopicTiming]
+    latency: Mapping[str, Percentiles]
+    """State -> answering command: ``log`` (recorder receive times), ``publish`` (send times) and, when
+    the stamps are on the wall clock, ``stamp`` (command receipt minus the state's stamp)."""
+    period_s: float
+    """Nominal control period: the median step of the state stamps [s]."""
+    missing_periods: int
+    """Control periods absent from the state stamps (steps longer than MISSING_PERIOD_FACTOR periods)."""
+    unanswered_states: int
+    """States with no command stamped like them."""
+    repeated_answers: int
+    """Commands answering a state that had already been answered."""
+    orphan_commands: int
+    """Commands whose stamp matches no recorded state."""
+    road_fallbacks: int
+    """States without a road sample of the same stamp (an earlier sample or (0, 0) was used)."""
+    sim_span_s: float
+    """Last minus first state stamp [s]."""
+    wall_span_s: float
+    """Last minus first state log time [s]."""
+
+    @property
+    def realtime_factor(self) -> float:
+        """Sim seconds per wall second of the state stream (1 in realtime; lockstep runs faster)."""
+        return self.sim_span_s / self.wall_span_s if self.wall_span_s > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class RecordedRun:
+    """One bag of the graph: its SimResult, timing, last diagnostics and what was wrong with the bag."""
+
+    path: Path
+    result: SimResult
+    timing: RunTiming
+    diagnostics: Mapping[str, NodeDiagnostics]
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def case(self) -> Case:
+        """The case of the run, read from the commands (see :func:`infer_case`)."""
+        return infer_case(self.result)
+
+
+def infer_model(names: Iterable[str]) -> ModelKind:
+    """The model of a /sava/state by its entry names: the ISO human's bodies mean TEST 2."""
+    present = set(names)
+    return ModelKind.ISO if all(b in present for b in ISO_BODIES) else ModelKind.LUMPED
+
+
+def infer_case(result: SimResult) -> Case:
+    """Which valves the controller moved: a valve whose every command is the passive opening exactly (as a
+    case that holds it passive commands) is not controlled."""
+    passive = hyd.passive_areas(result.params)
+    moved = tuple(bool(np.any(result.cmd[:, i] != passive[i])) for i in range(2))
+    return {(False, False): Case.PASSIVE, (True, False): Case.SEAT, (False, True): Case.SUSPENSION,
+            (True, True): Case.BOTH}[moved]
+
+
+def joint_arrays_of(msg: Any) -> JointArrays:
+    """Contract arrays of a decoded ``sensor_msgs/JointState`` (mcap_ros2 dynamic message)."""
+    stamp = msg.header.stamp
+    return JointArrays(tuple(msg.name), np.asarray(msg.position, dtype=np.float64),
+                       np.asarray(msg.velocity, dtype=np.float64), np.asarray(msg.effort, dtype=np.float64),
+                       int(stamp.sec) * NS_PER_S + int(stamp.nanosec))
+
+
+@dataclass
+class _Stream:
+    """What one pass over the bag collects."""
+
+    states: list[tuple[JointArrays, int, int]] = field(default_factory=list)  # arrays, log, publish
+    commands: list[tuple[int, np.ndarray, int, int]] = field(default_factory=list)  # stamp, areas, log, pub
+    road: dict[int, tuple[float, float]] = field(default_factory=dict)
+    log_times: dict[str, list[int]] = field(default_factory=dict)
+    diagnostics: dict[str, NodeDiagnostics] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def _collect(path: Path) -> _Stream:
+    bag = open_bag(path)
+    out = _Stream()
+    decoded = {STATE.name, VALVE_CMD.name, ROAD.name, DIAGNOSTICS.name}
+    undecodable = 0
+    for message in bag.messages(strict=False):
+        out.log_times.setdefault(message.topic, []).append(message.log_time_ns)
+        if message.topic not in decoded:
+            continue
+        try:
+            _take(out, message, bag.decode(message))
+        except BagError as err:
+            undecodable += 1
+            if undecodable == 1:
+                out.warnings.append(f"skipped an undecodable message: {err}")
+        except (KeyError, ValueError, IndexError) as err:
+            out.warnings.append(f"skipped a {message.topic} message at log time {message.log_time_ns} that does "
+                                f"not follow the contract: {err!r}")
+    if undecodable > 1:
+        out.warnings.append(f"{undecodable} messages in all did not decode")
+    if bag.problems:
+        n = sum(len(v) for v in out.log_times.values())
+        out.warnings.insert(0, str(problems_error(bag.path, bag.problems, messages_read=n)))
+    return out
+
+
+def _take(out: _Stream, message: BagMessage, msg: Any) -> None:
+    if message.topic == STATE.name:
+        out.states.append((joint_arrays_of(msg), message.log_time_ns, message.publish_time_ns))
+    elif message.topic == VALVE_CMD.name:
+        arrays = joint_arrays_of(msg)
+        out.commands.append((arrays.stamp_ns, unpack_command(arrays), message.log_time_ns, message.publish_time_ns))
+    elif message.topic == ROAD.name:
+        arrays = joint_arrays_of(msg)
+        out.road.setdefault(arrays.stamp_ns, unpack_road(arrays))
+    else:
+        for status in msg.status:
+            level = status.level
+            out.diagnostics[status.name] = NodeDiagnostics(
+                status.name, int.from_bytes(level, "little") if isinstance(level, bytes) else int(level),
+                status.message, int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec),
+                {kv.key: kv.value for kv in status.values})
+
+
+def _topic_timing(topic: str, log_ns: list[int]) -> TopicTiming:
+    times = np.sort(np.asarray(log_ns, dtype=np.int64))
+    intervals = np.diff(times)
+    span = s_from_ns(int(times[-1] - times[0])) if times.size else 0.0
+    median = float(np.median(intervals)) if intervals.size else 0.0
+    gaps = int(np.count_nonzero(intervals > GAP_FACTOR * median)) if median > 0 else 0
+    return TopicTiming(topic, int(times.size), span, (times.size - 1) / span if span > 0 else float("nan"),
+                       Percentiles.of_ns(intervals), gaps)
+
+
+def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> RecordedRun:
+    """Rebuild the SimResult and timing of the graph run recorded in the bag at ``path``.
+
+    ``params``: the plant's parameters (default: :class:`PlantParams` of the model the state's entry names
+    show). A damaged bag gives a :class:`RecordedRunWarning` and the run of what could be read; a path that
+    is not a bag raises the bag package's BagError, a bag without states a :class:`RecordedRunError`.
+    """
+    path = Path(path)
+    stream = _collect(path)
+    if not stream.states:
+        detail = f" ({stream.warnings[0]})" if stream.warnings else ""
+        raise RecordedRunError(f"bag {path} holds no readable {STATE.name} messages{detail}; record the graph "
+                               "with the recorder node (sava-recorder) to analyse it")
+    names = stream.states[0][0].names
+    if params is None:
+        params = PlantParams.default(infer_model(names))
+    layout = layout_for(params.model)
+    order = sorted(range(len(stream.states)), key=lambda i: stream.states[i][0].stamp_ns)
+    states = []
+    for i in order:
+        if states and stream.states[i][0].stamp_ns == states[-1][0].stamp_ns:
+            stream.warnings.append(f"a second {STATE.name} stamped {states[-1][0].stamp_ns} ns was ignored")
+            continue
+        states.append(stream.states[i])
+    try:
+        x = np.array([unpack_state(layout, arrays) for arrays, _, _ in states])
+    except KeyError as err:
+        raise RecordedRunError(f"the {STATE.name} of bag {path} has no entry {err} of the {params.model.value} "
+                               f"model (entries: {', '.join(names)}); pass the parameters of the recorded plant"
+                               ) from None
+    stamps = np.array([a.stamp_ns for a, _, _ in states], dtype=np.int64)
+    state_log = np.array([lg for _, lg, _ in states], dtype=np.int64)
+    state_pub = np.array([p for _, _, p in states], dtype=np.int64)
+    index = {int(s): k for k, s in enumerate(stamps)}
+
+    cmd = np.full((len(states), 2), np.nan)
+    answered = np.zeros(len(states), dtype=bool)
+    lat_log, lat_pub, lat_stamp = [], [], []
+    repeated = orphans = 0
+    for stamp, areas, log, pub in stream.commands:
+        k = index.get(stamp)
+        if k is None:
+            orphans += 1
+            continue
+        if answered[k]:
+            repeated += 1
+            continue
+        answered[k] = True
+        cmd[k] = areas
+        lat_log.append(log - state_log[k])
+        lat_pub.append(pub - state_pub[k])
+        lat_stamp.append(log - stamp)
+    held = hyd.passive_areas(params)
+    for k in range(len(states)):
+        if answered[k]:
+            held = cmd[k]
+        else:
+            cmd[k] = held
+
+    road = np.zeros((len(states), 2))
+    road_stamps = np.array(sorted(stream.road), dtype=np.int64)
+    fallbacks = 0
+    for k, s in enumerate(stamps):
+        sample = stream.road.get(int(s))
+        if sample is None:
+            fallbacks += 1
+            j = int(np.searchsorted(road_stamps, s, side="right")) - 1
+            sample = stream.road[int(road_stamps[j])] if j >= 0 else (0.0, 0.0)
+        road[k] = sample
+
+    steps = np.diff(stamps)
+    period = float(np.median(steps)) if steps.size else float("nan")
+    missing = int(np.sum(np.round(steps[steps > MISSING_PERIOD_FACTOR * period] / period) - 1)) if steps.size else 0
+    lockstep = len(stream.log_times.get(CLOCK.name, ())) > 0
+    wall_stamps = abs(float(np.median(state_log - stamps))) < WALL_CLOCK_STAMP_S * NS_PER_S
+    latency = {"log": Percentiles.of_ns(np.array(lat_log)), "publish": Percentiles.of_ns(np.array(lat_pub))}
+    if wall_stamps:
+        latency["stamp"] = Percentiles.of_ns(np.array(lat_stamp))
+    timing = RunTiming(
+        mode="lockstep" if lockstep else "realtime",
+        counts={t: len(v) for t, v in stream.log_times.items()},
+        topics={t: _topic_timing(t, v) for t, v in stream.log_times.items()},
+        latency=latency,
+        period_s=period * 1e-9,
+        missing_periods=missing,
+        unanswered_states=int(np.count_nonzero(~answered)),
+        repeated_answers=repeated,
+        orphan_commands=orphans,
+        road_fallbacks=fallbacks,
+        sim_span_s=s_from_ns(int(stamps[-1] - stamps[0])),
+        wall_span_s=s_from_ns(int(state_log.max() - state_log.min())),
+    )
+    t = np.array([s_from_ns(int(s)) for s in stamps])  # int / int: exact rounding even for epoch stamps
+    result = SimResult(params=params, t=t, x=x, cmd=cmd, road=road,
+                       meta={"source": "bag", "bag": str(path), "mode": timing.mode})
+    result = dataclasses.replace(result, meta={**result.meta, "case": infer_case(result).value})
+    for text in stream.warnings:
+        warnings.warn(f"bag {path}: {text}", RecordedRunWarning, stacklevel=2)
+    return RecordedRun(path=path, result=result, timing=timing, diagnostics=dict(stream.diagnostics),
+                       warnings=tuple(stream.warnings))

@@ -1,0 +1,104 @@
+"""load_recorded_run: a bag of a run gives that run back, with its timing; damaged bags still load."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sava_ros.analysis.recorded import (
+    RecordedRunError,
+    RecordedRunWarning,
+    infer_case,
+    load_recorded_run,
+)
+from sava_ros.bag import NotABagError
+from sava_ros.contract import CLOCK, DIAGNOSTICS, ROAD, STATE, VALVE_CMD
+from sava_ros.control.base import Case
+from sava_ros.models import sava as hyd
+from sava_ros.models.layout import ModelKind
+from tests.replay.bags import COMPUTE_NS, DELAY_NS, WALL_PERIOD_NS, run, write_run_bag
+
+#: t is rebuilt from integer-ns stamps, the simulator's is k * dt: equal to rounding (1 ulp at 1 s).
+T_ATOL = 1e-12
+
+
+@pytest.mark.parametrize(("model", "case"), [("lumped", "both"), ("iso", "seat")])
+def test_bag_gives_the_simulated_run_back(tmp_path: Path, model: str, case: str) -> None:
+    sim = run(model=model, case=case, duration=0.5)
+    rec = load_recorded_run(write_run_bag(tmp_path / "run", sim))
+    r = rec.result
+    assert r.params == sim.params and r.params.model is ModelKind(model)
+    assert r.x.tobytes() == sim.x.tobytes()
+    assert r.cmd.tobytes() == sim.cmd.tobytes()
+    assert r.road.tobytes() == sim.road.tobytes()
+    np.testing.assert_allclose(r.t, sim.t, rtol=0, atol=T_ATOL)
+    assert rec.case is Case(case) and r.meta["case"] == case and r.meta["mode"] == "lockstep"
+    assert rec.warnings == ()
+
+
+def test_timing_statistics(tmp_path: Path) -> None:
+    sim = run(duration=0.3)
+    n = len(sim.t)
+    rec = load_recorded_run(write_run_bag(tmp_path / "run", sim))
+    tm = rec.timing
+    assert tm.mode == "lockstep"
+    assert tm.counts == {CLOCK.name: n, STATE.name: n, ROAD.name: n, VALVE_CMD.name: n, DIAGNOSTICS.name: 2}
+    # the synthetic command is received DELAY + COMPUTE after its state, sent DELAY + COMPUTE after it too
+    assert tm.latency["log"].count == n
+    assert tm.latency["log"].p50_ms == pytest.approx((DELAY_NS + COMPUTE_NS) * 1e-6)
+    assert tm.latency["publish"].max_ms == pytest.approx((DELAY_NS + COMPUTE_NS) * 1e-6)
+    assert "stamp" not in tm.latency  # sim-time stamps: no wall-clock latency from them
+    assert tm.topics[STATE.name].rate_hz == pytest.approx(1e9 / WALL_PERIOD_NS)
+    assert tm.topics[STATE.name].gaps == 0
+    assert tm.period_s == pytest.approx(sim.params.integration.dt)
+    assert tm.realtime_factor == pytest.approx(sim.params.integration.dt * 1e9 / WALL_PERIOD_NS)
+    assert (tm.missing_periods, tm.unanswered_states, tm.orphan_commands, tm.road_fallbacks) == (0, 0, 0, 0)
+    assert rec.diagnostics["sava/plant"].values == {"steps": str(n)}
+    assert rec.diagnostics["sava/controller"].message == "running"
+
+
+def test_unanswered_state_holds_the_previous_command(tmp_path: Path) -> None:
+    sim = run(duration=0.2)
+    rec = load_recorded_run(write_run_bag(tmp_path / "run", sim, skip_commands=frozenset({0, 50})))
+    assert rec.timing.unanswered_states == 2
+    assert list(rec.result.cmd[50]) == list(sim.cmd[49])
+    # the first state had no command yet: the safety layer's fail-safe passive opening
+    assert list(rec.result.cmd[0]) == list(hyd.passive_areas(sim.params))
+    assert infer_case(rec.result) is Case.BOTH
+
+
+def test_truncated_bag_loads_what_is_readable(tmp_path: Path) -> None:
+    sim = run(duration=1.0)
+    bag = write_run_bag(tmp_path / "run", sim, chunk_size=16 * 1024)
+    mcap = bag / "run_0.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])
+    (bag / "metadata.yaml").unlink()
+    with pytest.warns(RecordedRunWarning, match="unfinished|damaged"):
+        rec = load_recorded_run(bag)
+    n = len(rec.result.t)
+    assert 0 < n < len(sim.t)
+    assert rec.result.x.tobytes() == sim.x[:n].tobytes()
+    assert rec.warnings and "sava bag repair" in rec.warnings[0]
+
+
+def test_not_a_bag_and_no_states(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not a bag at all")
+    with pytest.raises(NotABagError):
+        load_recorded_run(junk)
+    from tests.bag.bagdata import samples, write_samples
+
+    empty = write_samples(tmp_path / "other", [s for s in samples(40) if s.topic != STATE.name])
+    with pytest.raises(RecordedRunError, match="no readable /sava/state"):
+        load_recorded_run(empty)
+
+
+def test_wrong_model_parameters_are_one_clear_error(tmp_path: Path) -> None:
+    from sava_ros.models.params import PlantParams
+
+    bag = write_run_bag(tmp_path / "run", run(duration=0.1))
+    with pytest.raises(RecordedRunError, match="human_upper"):
+        load_recorded_run(bag, PlantParams.default("iso"))

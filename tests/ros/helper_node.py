@@ -105,6 +105,4 @@ class FailingNode(Node):
 MODES = {"params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode}
 
 if __name__ == "__main__":
-    mode, *rest = remove_ros_args(sys.argv)[1:]
-    executor = rest[0] if rest else "single"
-    sys.exit(run_node(MODES[mode], sys.argv, executor=executor))
+    sys.exit(run_node(MODES[remove_ros_args(sys.argv)[1]], sys.argv))

@@ -1,0 +1,127 @@
+"""Real node processes in private DDS domains: transport, isolation, clean errors, parameter overrides."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from sava_ros.graph.domain import allocate_domain
+from sava_ros.graph.launcher import NodeSpec
+from tests.ros.ros_support import helper_argv, run_helper, wait_for
+
+pytestmark = pytest.mark.ros
+
+
+def heard(graph, name: str) -> list[str]:
+    return [line for line in graph.tail(name) if line.startswith("HEARD ")]
+
+
+def params_of(proc) -> dict:
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("PARAMS ")]
+    assert proc.returncode == 0, proc.stderr
+    assert len(lines) == 1, proc.stdout
+    return json.loads(lines[0].removeprefix("PARAMS "))
+
+
+def test_cross_process_pubsub_in_isolated_domain(launch) -> None:
+    graph = launch([NodeSpec("talker", helper_argv("talker")), NodeSpec("listener", helper_argv("listener"))])
+    assert wait_for(lambda: len(heard(graph, "listener")) >= 3), graph.tail("listener")
+    graph.check()
+    _, names, counter, stamp = heard(graph, "listener")[-1].split()
+    assert names == "a,b"
+    assert int(float(counter)) == int(stamp)  # the stamp travelled exactly through time_msg/stamp_ns
+
+
+def test_two_domains_do_not_hear_each_other(launch, ros_domain) -> None:
+    with allocate_domain() as other:
+        assert other.domain_id != ros_domain.domain_id
+        graph = launch(
+            [
+                NodeSpec("talker", helper_argv("talker")),
+                NodeSpec("listener_same", helper_argv("listener")),
+                NodeSpec("listener_other", helper_argv("listener"), env=other.env()),
+            ]
+        )
+        # The same-domain listener is the control: once it has heard plenty, the other one, started at the
+        # same moment, has had as long to discover the talker.
+        assert wait_for(lambda: len(heard(graph, "listener_same")) >= 20), graph.tail("listener_same")
+        graph.check()
+        assert heard(graph, "listener_other") == []
+
+
+def test_sigint_stops_a_spinning_node_with_exit_0(launch) -> None:
+    graph = launch([NodeSpec("talker", helper_argv("talker")), NodeSpec("listener", helper_argv("listener"))])
+    assert wait_for(lambda: bool(heard(graph, "listener")))
+    codes = graph.stop()
+    assert codes == {"talker": 0, "listener": 0}
+
+
+@pytest.mark.parametrize(
+    ("override", "field"),
+    [
+        ({"vehicle.m_s": 0.0}, "vehicle.m_s"),  # rejected by the dataclass __post_init__
+        ({"vehicle.m_s": -1.0}, "vehicle.m_s"),  # rejected by the descriptor's range
+        ({"vehicle.m_s": 5}, "vehicle.m_s"),  # integer for a double
+        ({"kind": "foo"}, "kind"),  # not an enum value
+        ({"steps": 0}, "steps"),  # outside the integer range
+    ],
+)
+def test_bad_parameter_exits_2_with_one_clear_line(override: dict, field: str) -> None:
+    proc = run_helper("params", params=override)
+    assert proc.returncode == 2
+    output = proc.stdout + proc.stderr
+    assert "Traceback" not in output
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "[ERROR]" in lines[0] and f"bad parameter {field}" in lines[0] and f"-p {field}:=" in lines[0]
+    assert "PARAMS" not in proc.stdout
+
+
+def test_error_in_a_callback_exits_2_with_one_line() -> None:
+    proc = run_helper("failing")
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stdout + proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "lost its serial port" in lines[0]
+
+
+def test_defaults_without_overrides() -> None:
+    assert params_of(run_helper("params")) == {
+        "vehicle": {"m_s": 300.0, "k_t": 200000.0},
+        "kind": "lumped",
+        "label": "run",
+        "steps": 10,
+        "gains": [1.0, 2.0],
+        "verbose": False,
+    }
+
+
+def test_p_overrides_reach_the_dataclass() -> None:
+    got = params_of(
+        run_helper(
+            "params",
+            params={"vehicle.m_s": 12.5, "kind": "iso", "label": "1", "gains": [3.0, 4.0], "verbose": True},
+        )
+    )
+    assert got["vehicle"] == {"m_s": 12.5, "k_t": 200000.0}
+    assert (got["kind"], got["label"], got["gains"], got["verbose"]) == ("iso", "1", [3.0, 4.0], True)
+
+
+def test_params_file_reaches_the_dataclass_and_p_wins_over_it(tmp_path) -> None:
+    path = tmp_path / "params.yaml"
+    path.write_text(
+        "/**:\n  ros__parameters:\n    vehicle:\n      m_s: 42.0\n      k_t: 1.5e5\n    steps: 7\n    kind: iso\n"
+    )
+    got = params_of(run_helper("params", params_files=[path]))
+    assert got["vehicle"] == {"m_s": 42.0, "k_t": 150000.0}
+    assert (got["steps"], got["kind"]) == (7, "iso")
+    got = params_of(run_helper("params", params_files=[path], params={"steps": 9}))
+    assert (got["steps"], got["vehicle"]["m_s"]) == (9, 42.0)
+
+
+def test_domain_guard_is_active(ros_domain) -> None:
+    assert os.environ["ROS_DOMAIN_ID"] == str(ros_domain.domain_id) != "0"
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert "ROS_LOCALHOST_ONLY" not in os.environ

@@ -47,3 +47,17 @@ def launch() -> Iterator[Callable[..., Launcher]]:
     finally:
         for graph in started:
             graph.stop()
+
+
+@pytest.fixture
+def rclpy_context(ros_domain: DomainLease) -> Iterator[object]:
+    """An rclpy context of this process in the test's domain, shut down at teardown."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain.domain_id)
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -10,7 +10,7 @@ import numpy as np
 from sava_ros.control import laws as L
 from sava_ros.errors import ControlError
 from sava_ros.models import sava as hyd
-from sava_ros.models.layout import ModelKind
+from sava_ros.models.layout import ModelKind, layout_for
 from sava_ros.models.params import PlantParams
 from sava_ros.sim.step import body_velocities, pack
 
@@ -71,6 +71,7 @@ class LawController:
         self._iso = params.model is ModelKind.ISO
         self.gains = self._pack_gains(self._extra_gains())
         self._vel = np.empty(3)
+        self.layout_size = layout_for(params.model).n_paper
 
     def _extra_gains(self) -> np.ndarray:
         return np.zeros(0)
@@ -86,7 +87,13 @@ class LawController:
         return g
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        """Valve areas for state ``x``; a non-finite state is refused (these are full-state feedback laws:
+        a NaN would silently turn every comparison false and pin the valves)."""
         x = np.asarray(x, dtype=float)
+        n = self.layout_size
+        if self.law != L.LAW_FIXED and (x.shape[0] < n or not np.all(np.isfinite(x[:n]))):
+            raise ControlError(f"state must hold {n} finite values (the full state of the {self.params.model.value} "
+                               f"model); got {x[:n].tolist()}: a rig that measures only part of it needs an observer")
         out = np.empty(2)
         body_velocities(x, self._p, self._iso, self._vel)
         L.evaluate_law(x, self._vel, self.gains, out)

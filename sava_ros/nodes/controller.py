@@ -75,9 +75,14 @@ class ControllerNode(Node):
         self._publish(self._now_s())
 
     def _publish(self, now: float) -> None:
+        rejected = self.loop.rejected_states
         out = self.loop.command(now)
         if out is None:
-            if self.loop.stale_skips:
+            if self.loop.rejected_states > rejected:
+                self.get_logger().error("state with non-finite entries refused: this controller needs the full "
+                                        "state (a rig needs an observer, see docs/hardware.md)",
+                                        throttle_duration_sec=1.0)
+            elif self.loop.stale_skips:
                 self.get_logger().warn(f"state is {1e3 * self.loop.state_age(now):.1f} ms old (max "
                                        f"{1e3 * self.cfg.max_state_age:g} ms): not commanding",
                                        throttle_duration_sec=1.0)
@@ -104,7 +109,8 @@ class ControllerNode(Node):
         now = self._now_s()
         age = self.loop.state_age(now)
         stale = age > self.cfg.max_state_age and not self.lockstep
-        values = {"commands": self.loop.commands, "stale_skips": self.loop.stale_skips, "state_age_s": age}
+        values = {"commands": self.loop.commands, "stale_skips": self.loop.stale_skips,
+                  "rejected_states": self.loop.rejected_states, "state_age_s": age}
         self.diag_pub.publish(diagnostics(self.get_clock().now().nanoseconds, "sava/controller",
                                           "warn" if stale else "ok", "state stale: not commanding" if stale
                                           else "running", values))

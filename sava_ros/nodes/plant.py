@@ -54,6 +54,7 @@ class PlantNode(Node):
         self.create_subscription(Bool, ESTOP.name, self._on_estop, qos_profile(ESTOP.qos))
         self.create_timer(self.cfg.diagnostics_period, self._publish_diagnostics)
         self._created, self._started, self._finished, self._sent = time.monotonic(), None, None, 0.0
+        self._state_due = False
         self._start_timer = self.create_timer(0.02, self._try_start)
         self.get_logger().info(f"{params.model.value} plant, {self.cfg.mode.value}, {self.loop.n_steps} steps; "
                                "waiting for peers")
@@ -81,8 +82,14 @@ class PlantNode(Node):
 
     def _publish_period(self) -> None:
         self.clock_pub.publish(clock_msg(self.loop.t_ns))  # type: ignore[union-attr]
-        self._sent = time.perf_counter()
-        self.state_pub.publish(to_msg(self.loop.state_message()))
+        self._state_due = True
+        self._publish_state_when_road_is_in()
+
+    def _publish_state_when_road_is_in(self) -> None:
+        if self._state_due and self.loop.has_road():
+            self._state_due = False
+            self._sent = time.perf_counter()
+            self.state_pub.publish(to_msg(self.loop.state_message()))
 
     def _try_step(self) -> None:
         if self.lockstep and self.loop.ready():
@@ -102,6 +109,8 @@ class PlantNode(Node):
             self.loop.offer_road(arrays.stamp_ns, unpack_road(arrays))
         except ValueError:
             self.get_logger().warn("road message without a 'road' entry ignored", throttle_duration_sec=1.0)
+        if self.lockstep:
+            self._publish_state_when_road_is_in()
         self._try_step()
 
     def _on_command(self, msg: JointState) -> None:

@@ -38,6 +38,7 @@ from sava_ros.road.base import (
     PAPER_SPEED,
     FloatArray,
     GriddedRoad,
+    as_times,
     check_non_negative,
     check_positive,
 )
@@ -132,19 +133,30 @@ class WhiteNoiseRoad(GriddedRoad):
         x = integrate.cumulative_trapezoid(v, dx=1.0 / self.fs, initial=0.0)
         return t, x, np.asarray(v, dtype=np.float64)
 
-    def sample(self, t: float) -> tuple[float, float]:
-        # Uniform grid: direct index instead of a search, ~1 us a call for the road node's timer.
-        u = float(t) * self.fs
+    def _on_grid(self, t: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Displacement and velocity by linear interpolation on the uniform grid: index arithmetic instead
+        of a search, and the one formula both the vectorised and the scalar path use, so a road node that
+        samples one period at a time gets bit-identical values to the offline simulator."""
+        u = as_times(t) * self.fs
         last = self._t.size - 1
-        if u < 0.0:
-            return float(self._x[0]), 0.0
-        if u > last:
-            return float(self._x[last]), 0.0
-        k = min(int(u), last - 1)
+        k = np.clip(np.floor(u), 0, last - 1).astype(np.intp)
         w = u - k
-        x0, x1 = float(self._x[k]), float(self._x[k + 1])
-        v0, v1 = float(self._v[k]), float(self._v[k + 1])
-        return x0 + w * (x1 - x0), v0 + w * (v1 - v0)
+        x = self._x[k] + w * (self._x[k + 1] - self._x[k])
+        v = self._v[k] + w * (self._v[k + 1] - self._v[k])
+        before, after = u < 0.0, u > last
+        x = np.where(before, self._x[0], np.where(after, self._x[last], x))
+        v = np.where(before | after, 0.0, v)
+        return np.asarray(x, dtype=np.float64), np.asarray(v, dtype=np.float64)
+
+    def displacement(self, t: ArrayLike) -> FloatArray:
+        return self._on_grid(t)[0]
+
+    def velocity(self, t: ArrayLike) -> FloatArray:
+        return self._on_grid(t)[1]
+
+    def sample(self, t: float) -> tuple[float, float]:
+        x, v = self._on_grid(float(t))
+        return float(x), float(v)
 
     def power_response(self, f: ArrayLike) -> FloatArray:
         """|H(f)|^4 of the zero-phase band-pass: the realised PSD is ``g_v * power_response(f)``."""

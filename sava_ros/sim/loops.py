@@ -19,7 +19,7 @@ import numpy as np
 
 from sava_ros.contract import JointArrays, ns_from_s, pack_state, s_from_ns
 from sava_ros.control.base import Controller
-from sava_ros.errors import ParameterError
+from sava_ros.errors import ControlError, ParameterError
 from sava_ros.models.layout import StateLayout, layout_for
 from sava_ros.models.params import PlantParams
 from sava_ros.safety import CommandGuard, GuardState, GuardStatus
@@ -86,6 +86,7 @@ class PlantLoop:
         self._road: tuple[float, float] | None = None  # the sample the current period uses
         self._road_ahead: dict[int, tuple[float, float]] = {}  # lockstep: samples by stamp, read ahead
         self._cmd_stamp_ns: int | None = None
+        self._last_due = 0  # realtime: periods due at the previous tick
 
     @property
     def layout(self) -> StateLayout:
@@ -135,6 +136,11 @@ class PlantLoop:
             self._cmd_stamp_ns = stamp_ns
         return accepted
 
+    def has_road(self) -> bool:
+        """Lockstep: the road sample of the current period is in (the state message needs it: the tyre
+        force and so the unsprung acceleration depend on x_d(t_k))."""
+        return self.mode is Mode.REALTIME or self.t_ns in self._road_ahead
+
     def ready(self) -> bool:
         """Lockstep: the road sample and an accepted command for the current period are in."""
         return not self.done and self.t_ns in self._road_ahead and self._cmd_stamp_ns == self.t_ns
@@ -156,10 +162,11 @@ class PlantLoop:
         """Realtime: integrate the periods due after ``elapsed_s`` of wall time (at least one, at most
         MAX_CATCH_UP); a tick that finds more than one period due counts the extra ones as deadline
         misses. Returns the number of steps taken."""
-        due = int(elapsed_s / self.params.integration.dt) + 1
+        due = min(int(elapsed_s / self.params.integration.dt) + 1, self.n_steps)
+        if due - self._last_due > 1:  # periods that fell due between two ticks: their tick was missed
+            self.counters.deadline_misses += due - self._last_due - 1
+        self._last_due = max(self._last_due, due)
         behind = due - self.counters.steps
-        if behind > 1:
-            self.counters.deadline_misses += behind - 1
         n = 0
         for _ in range(max(1, min(behind, MAX_CATCH_UP))):
             if self.done:
@@ -206,6 +213,7 @@ class ControllerLoop:
         self._received_s = 0.0
         self.commands = 0
         self.stale_skips = 0
+        self.rejected_states = 0
 
     def offer_state(self, x: np.ndarray, stamp_ns: int, now_s: float) -> None:
         self._x = x
@@ -222,5 +230,10 @@ class ControllerLoop:
         if self.state_age(now_s) > self.max_state_age:
             self.stale_skips += 1
             return None
+        try:
+            areas = self.controller.compute(s_from_ns(self._stamp_ns), self._x)
+        except ControlError:  # e.g. a state with NaN entries for a full-state law: never guess
+            self.rejected_states += 1
+            return None
         self.commands += 1
-        return self.controller.compute(s_from_ns(self._stamp_ns), self._x), self._stamp_ns
+        return areas, self._stamp_ns

@@ -73,3 +73,11 @@ def test_passive_case_is_fixed_whatever_the_controller() -> None:
     for name in CONTROLLERS:
         c = make_controller(name, P["lumped"], Case.PASSIVE)
         np.testing.assert_array_equal(c.compute(0.0, np.ones(10)), hyd.passive_areas(P["lumped"]))
+
+
+def test_non_finite_state_is_refused_by_every_controller() -> None:
+    for name in set(CONTROLLERS) - {"passive"}:
+        x = np.zeros(10)
+        x[3] = np.nan
+        with pytest.raises(ControlError, match="finite"):
+            CTRL[("lumped", name, Case.BOTH)].compute(0.0, x)

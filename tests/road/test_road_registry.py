@@ -104,3 +104,13 @@ def test_bad_speed_or_duration(bad: float) -> None:
 def test_speed_above_the_limit() -> None:
     with pytest.raises(RoadError, match="speed_kmh"):
         make_road("iso8608-C", speed_kmh=1000.0, duration=1.0)
+
+
+@pytest.mark.parametrize("spec", ["swell", "white-noise", "iso8608-C", "iso8608-F"])
+def test_scalar_sample_is_bit_identical_to_the_vectorised_profile(spec: str) -> None:
+    """The road node samples one period at a time, the offline simulator all at once: same bits."""
+    road = make_road(spec, duration=3.0, seed=2)
+    t = np.arange(3500) * (1.0 / 1000.0)  # the simulators' control instants, past the record's end too
+    xs, vs = road.displacement(t), road.velocity(t)
+    for k in range(0, len(t), 7):
+        assert road.sample(float(t[k])) == (xs[k], vs[k]), t[k]

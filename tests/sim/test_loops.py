@@ -12,7 +12,7 @@ from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
 from sava_ros.road import make_road
 from sava_ros.safety import GuardState
-from sava_ros.sim.loops import ControllerLoop, LatencyStats, Mode, PlantLoop
+from sava_ros.sim.loops import MAX_CATCH_UP, ControllerLoop, LatencyStats, Mode, PlantLoop
 from sava_ros.sim.simulate import simulate
 
 
@@ -78,3 +78,31 @@ def test_latency_percentiles_and_bad_arguments() -> None:
     assert q["p50"] == pytest.approx(50.5e-5) and q["max"] == pytest.approx(1e-3)
     with pytest.raises(ParameterError, match="duration"):
         PlantLoop(PlantParams(), mode=Mode.LOCKSTEP, duration=0, command_timeout=0.01)
+
+
+def test_realtime_tick_counts_each_missed_period_once() -> None:
+    p = PlantParams()
+    dt = p.integration.dt
+    loop = PlantLoop(p, mode="realtime", duration=1.0, command_timeout=1.0)
+    assert loop.realtime_tick(0.0, 0.0) == 1 and loop.counters.deadline_misses == 0
+    assert loop.realtime_tick(1.5 * dt, 0.0) == 1 and loop.counters.deadline_misses == 0  # on time
+    assert loop.realtime_tick(5.2 * dt, 0.0) == 4 and loop.counters.deadline_misses == 3  # 3 ticks missed
+    # a backlog longer than MAX_CATCH_UP is integrated over several ticks and counted once
+    n = loop.realtime_tick(200.5 * dt, 0.0) + loop.realtime_tick(200.9 * dt, 0.0) + loop.realtime_tick(201.0 * dt, 0.0)
+    assert n == 3 * MAX_CATCH_UP and loop.counters.deadline_misses == 3 + (201 - 6 - 1)
+    while loop.counters.steps < 201:  # the backlog drains without counting its periods again
+        loop.realtime_tick(201.0 * dt, 0.0)
+    assert loop.counters.deadline_misses == 3 + 194 <= loop.counters.steps
+
+
+def test_controller_refuses_a_state_with_nan() -> None:
+    p = PlantParams()
+    c = ControllerLoop(make_controller("lyapunov", p), PlantLoop(p, mode="lockstep", duration=1,
+                                                               command_timeout=0.01).layout, max_state_age=1.0)
+    x = np.zeros(10)
+    x[1] = np.nan  # a rig without a sprung-mass position sensor
+    c.offer_state(x, 0, 0.0)
+    assert c.command(0.0) is None and c.rejected_states == 1 and c.commands == 0
+    passive = ControllerLoop(make_controller("passive", p), c.layout, max_state_age=1.0)
+    passive.offer_state(x, 0, 0.0)
+    assert passive.command(0.0) is not None  # the fixed valves need no state

@@ -40,9 +40,17 @@ class ControllerRunConfig(Validated):
         "unit": "-", "doc": "Lyapunov gains YAML (empty: the packaged tuned gains)", "source": "-"})
     max_state_age: float = param_field(0.005, "s", "realtime: stop commanding when the newest state is older than this",
                               gt=0.0, source="-")
+    trigger: str = field(default="state", metadata={
+        "unit": "-", "doc": "realtime: 'state' answers each state at once (lowest latency; the plant's timer sets "
+        "the rate), 'timer' commands from the newest state on a fixed-rate wall-clock timer", "source": "-"})
     min_subscribers: int = param_field(1, "-", "hold the first command until /sava/valve_cmd has this many "
                                        "subscribers (plant, recorder), so a recording misses nothing", ge=0, source="-")
     diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
+
+
+    def _check(self) -> None:
+        if self.trigger not in ("state", "timer"):
+            raise ParameterError("trigger", f"must be 'state' or 'timer', got {self.trigger!r}")
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,10 @@
 """``sava-controller``: subscribes to /sava/state, runs the chosen controller, publishes /sava/valve_cmd.
 
 Lockstep: one command per state message (one per control period of sim time), stamped with the
-state's stamp. Realtime: a wall-clock timer at the control rate commands from the newest state; when
-that state is older than ``max_state_age`` it stops commanding and says so, and the plant's watchdog
-takes the valves to fail-safe. The logic is :class:`sava_ros.sim.loops.ControllerLoop`.
+state's stamp. Realtime: by default each state is answered at once (the plant's fixed-rate timer sets
+the rate); with ``trigger:=timer`` a wall-clock timer at the control rate commands from the newest state.
+A state older than ``max_state_age`` is not commanded on (it says so), and the plant's watchdog takes the
+valves to fail-safe. The logic is :class:`sava_ros.sim.loops.ControllerLoop`.
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ class ControllerNode(Node):
         self.pub = self.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
         self.create_subscription(JointState, STATE.name, self._on_state, qos_profile(STATE.qos))
-        if not self.lockstep:
+        self.on_state = self.lockstep or self.cfg.trigger == "state"
+        if not self.on_state:
             self.create_timer(params.integration.dt, self._on_timer)
         self.create_timer(self.cfg.diagnostics_period, self._publish_diagnostics)
         self.get_logger().info(f"{controller.name} controller, case {self.cfg.case}, {self.cfg.mode.value}")
@@ -68,7 +70,7 @@ class ControllerNode(Node):
             return
         now = s_from_ns(arrays.stamp_ns) if self.lockstep else self._now_s()
         self.loop.offer_state(x, arrays.stamp_ns, now)
-        if self.lockstep:
+        if self.on_state:
             self._publish(now)
 
     def _on_timer(self) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import array
 import dataclasses
 import enum
+import sys
 import types
 import typing
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -29,6 +30,7 @@ from rclpy.exceptions import (
     ParameterUninitializedException,
 )
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
@@ -91,13 +93,22 @@ def run_node(
 
     ``factory(args)`` builds the node (a ``Node`` subclass taking ``args`` works as is). A ``SavaError``
     raised while building or spinning ends the node with one ``[ERROR]`` log line and
-    :data:`EXIT_SAVA_ERROR`; Ctrl-C, SIGTERM and an external shutdown end it with 0. ``name`` is the logger
+    :data:`EXIT_SAVA_ERROR`, and so does a malformed ``--ros-args`` (bad ``-p``, unreadable
+    ``--params-file``); Ctrl-C, SIGTERM and an external shutdown end it with 0. ``name`` is the logger
     used when the node could not even be built (default: the factory's name). ``executor`` names an
     entry of :data:`EXECUTORS`.
 
     Returns the process exit code: ``sys.exit(run_node(PlantNode, args))``.
     """
-    rclpy.init(args=args)
+    log_name = name or getattr(factory, "__name__", "sava_node")
+    try:
+        rclpy.init(args=args)
+    except _rclpy.RCLError as err:
+        # A malformed -p, a missing or broken --params-file: the user's command line, not a bug. (rcl
+        # itself logs "Failed to parse global arguments" first; that line cannot be suppressed.)
+        reason = str(err).removeprefix("failed to initialize rcl: ").split(", at /")[0]
+        print(f"[ERROR] [{log_name}]: {reason}; fix the --ros-args and restart the node", file=sys.stderr)
+        return EXIT_SAVA_ERROR
     node: Node | None = None
     exe: Executor | None = None
     code = 0
@@ -109,9 +120,7 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SavaError as err:
-        logger = node.get_logger() if node is not None else rclpy.logging.get_logger(
-            name or getattr(factory, "__name__", "sava_node")
-        )
+        logger = node.get_logger() if node is not None else rclpy.logging.get_logger(log_name)
         logger.error(_error_line(err))
         code = EXIT_SAVA_ERROR
     finally:

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 
 import rclpy
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 
 from sava_ros.contract import STATE
@@ -105,4 +104,4 @@ class FailingNode(Node):
 MODES = {"params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode}
 
 if __name__ == "__main__":
-    sys.exit(run_node(MODES[remove_ros_args(sys.argv)[1]], sys.argv))
+    sys.exit(run_node(MODES[sys.argv[1]], sys.argv))  # the mode comes first, before --ros-args

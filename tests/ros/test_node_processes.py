@@ -79,6 +79,22 @@ def test_bad_parameter_exits_2_with_one_clear_line(override: dict, field: str) -
     assert "PARAMS" not in proc.stdout
 
 
+@pytest.mark.parametrize(
+    ("content", "reason"),
+    [(None, "Error opening YAML file"), ("/**:\n  ros__parameters:\n    vehicle: [1\n", "Couldn't parse params file")],
+)
+def test_unreadable_params_file_exits_2_with_one_line(tmp_path, content, reason) -> None:
+    path = tmp_path / "params.yaml"
+    if content is not None:
+        path.write_text(content)
+    proc = run_helper("params", params_files=[path])
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stdout + proc.stderr
+    # rcl logs its own "[rcl]: Failed to parse global arguments" before rclpy raises; ours is the other one.
+    lines = [line for line in proc.stderr.splitlines() if line.strip() and "] [rcl]: " not in line]
+    assert len(lines) == 1 and reason in lines[0] and "fix the --ros-args" in lines[0], proc.stderr
+
+
 def test_error_in_a_callback_exits_2_with_one_line() -> None:
     proc = run_helper("failing")
     assert proc.returncode == 2

@@ -158,6 +158,10 @@ class RecordedRun:
     result: SimResult
     timing: RunTiming
     diagnostics: Mapping[str, NodeDiagnostics]
+    stamps_ns: np.ndarray
+    """(N,) int64 stamps of the states, exact (``result.t`` is them in float seconds)."""
+    answered: np.ndarray
+    """(N,) bool: a recorded command answers state k (else ``result.cmd[k]`` is held, not recorded)."""
     warnings: tuple[str, ...] = field(default=())
 
     @property
@@ -354,4 +358,4 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     for text in stream.warnings:
         warnings.warn(f"bag {path}: {text}", RecordedRunWarning, stacklevel=2)
     return RecordedRun(path=path, result=result, timing=timing, diagnostics=dict(stream.diagnostics),
-                       warnings=tuple(stream.warnings))
+                       stamps_ns=stamps, answered=answered, warnings=tuple(stream.warnings))

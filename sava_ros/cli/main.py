@@ -21,6 +21,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sava_ros.cli.graph",
     "sava_ros.cli.bag",
     "sava_ros.cli.reproduce",
+    "sava_ros.cli.analyze",
 )
 
 

@@ -98,3 +98,15 @@ class RecorderRunConfig(Validated):
                 re.compile(getattr(self, name))
             except re.error as err:
                 raise ParameterError(name, f"is not a valid regular expression: {err}") from err
+
+
+@dataclass(frozen=True)
+class DriverRunConfig(Validated):
+    backend: str = field(default="sim", metadata={
+        "unit": "-", "doc": "sim (rig simulator), serial (docs/hardware.md) or package.module:Class", "source": "-"})
+    rate_hz: float = param_field(1000.0, "Hz", "valve write / sample publish rate", gt=0.0, le=20_000.0, source="-")
+    command_timeout: float = param_field(0.005, "s", "watchdog: no valid command for this long sends the valves "
+                                         "to the fail-safe (passive) opening", gt=0.0, source="-")
+    reopen_period: float = param_field(1.0, "s", "after a hardware error, try to reopen the backend this often",
+                                       gt=0.0, source="-")
+    diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")

@@ -26,6 +26,7 @@ from types import FrameType
 import numpy as np
 import rclpy
 import yaml
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
@@ -42,6 +43,8 @@ from sava_ros.nodes.recorder import message_class
 from sava_ros.nodes.runtime import clock_msg, create_clock_publisher, qos_profile
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RoadRunConfig
 
+#: Longest wait at the end of a playback for the subscribers to acknowledge the last messages [s].
+ACK_TIMEOUT_S = 5.0
 #: Depth used when a recorded profile gives none (discovery reports history 'unknown', depth 0).
 DEFAULT_DEPTH = 10
 
@@ -168,9 +171,17 @@ class Player:
                 self.report.passes += 1
                 if not self.options.loop or self.report.problem:
                     break
+            self.flush()
         except KeyboardInterrupt:
             self.report.interrupted = True
         return self.report
+
+    def flush(self) -> bool:
+        """Wait (up to ACK_TIMEOUT_S) until reliable subscribers have acknowledged everything published:
+        destroying the node earlier drops what is still queued in the middleware."""
+        timeout = Duration(nanoseconds=round(ACK_TIMEOUT_S * NS_PER_S))
+        pubs = [*self.publishers.values(), *([self.clock_pub] if self.clock_pub else [])]
+        return all([p.wait_for_all_acked(timeout) for p in pubs])
 
     def _play_once(self, before_publish: Callable[[BagMessage], None] | None) -> None:
         opts = self.options

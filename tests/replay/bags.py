@@ -64,7 +64,8 @@ def diagnostics(stamp_ns: int, name: str, values: dict[str, str]) -> DiagnosticA
 
 
 def write_run_bag(path: Path, result: SimResult, *, edit: CommandEdit | None = None,
-                  skip_commands: frozenset[int] = frozenset(), **writer_options: object) -> Path:
+                  skip_commands: frozenset[int] = frozenset(), wall_period_ns: int = WALL_PERIOD_NS,
+                  **writer_options: object) -> Path:
     """Record ``result`` as the graph would in lockstep; ``edit(k, areas)`` alters the k-th command."""
     with BagWriter(path, **writer_options) as w:  # type: ignore[arg-type]
         for topic in (CLOCK, STATE, ROAD, VALVE_CMD, DIAGNOSTICS):
@@ -75,7 +76,7 @@ def write_run_bag(path: Path, result: SimResult, *, edit: CommandEdit | None = N
 
         for k in range(len(result.t)):
             stamp = ns_from_s(float(result.t[k]))
-            wall = T0_NS + k * WALL_PERIOD_NS
+            wall = T0_NS + k * wall_period_ns
             road = (float(result.road[k, 0]), float(result.road[k, 1]))
             put(CLOCK.name, clock_msg(stamp), wall)
             put(ROAD.name, to_msg(pack_road(road, stamp)), wall + 1_000)
@@ -83,7 +84,7 @@ def write_run_bag(path: Path, result: SimResult, *, edit: CommandEdit | None = N
             if k not in skip_commands:
                 areas = result.cmd[k] if edit is None else edit(k, result.cmd[k].copy())
                 put(VALVE_CMD.name, to_msg(pack_command(areas, stamp)), wall + 2_000 + DELAY_NS + COMPUTE_NS)
-        end = T0_NS + len(result.t) * WALL_PERIOD_NS
+        end = T0_NS + len(result.t) * wall_period_ns
         put(DIAGNOSTICS.name, diagnostics(end, "sava/plant", {"steps": str(len(result.t))}), end)
         put(DIAGNOSTICS.name, diagnostics(end, "sava/controller", {"commands": str(len(result.t))}), end + 10)
     return path

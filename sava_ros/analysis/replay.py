@@ -96,8 +96,9 @@ def infer_road(result: SimResult) -> Road:
 
 def analysis_view(run: RecordedRun) -> SimResult:
     """The SimResult the metrics take. Lockstep stamps are the sim time itself. Realtime states are stamped
-    with the wall time of their publication (jitter), while the plant integrates them on its fixed period,
-    so the run is put on that grid from 0 — possible only when no period is missing from the record."""
+    with the wall time of their publication (jitter), while the plant integrates one fixed period
+    (``integration.dt``) per tick, so the run is put on that grid from 0 — possible only when no period is
+    missing from the record (a late tick that caught up several periods shows as a missing period)."""
     if run.timing.mode == "lockstep":
         return run.result
     if run.timing.missing_periods:
@@ -105,7 +106,7 @@ def analysis_view(run: RecordedRun) -> SimResult:
                         "realtime recording, so it is not uniformly sampled and the spectra and comfort filters "
                         "cannot use it")
     n = len(run.result.t)
-    return dataclasses.replace(run.result, t=np.arange(n) * run.timing.period_s)
+    return dataclasses.replace(run.result, t=np.arange(n) * run.result.params.integration.dt)
 
 
 def run_metrics(run: RecordedRun, config: ExperimentConfig, *, road: Road | None = None,

@@ -65,8 +65,9 @@ def diagnostics(stamp_ns: int, name: str, values: dict[str, str]) -> DiagnosticA
 
 def write_run_bag(path: Path, result: SimResult, *, edit: CommandEdit | None = None,
                   skip_commands: frozenset[int] = frozenset(), wall_period_ns: int = WALL_PERIOD_NS,
-                  **writer_options: object) -> Path:
-    """Record ``result`` as the graph would in lockstep; ``edit(k, areas)`` alters the k-th command."""
+                  realtime: bool = False, **writer_options: object) -> Path:
+    """Record ``result`` as the graph would in lockstep (``realtime``: no /clock, every message stamped
+    with its wall send time, commands with their state's); ``edit(k, areas)`` alters the k-th command."""
     with BagWriter(path, **writer_options) as w:  # type: ignore[arg-type]
         for topic in (CLOCK, STATE, ROAD, VALVE_CMD, DIAGNOSTICS):
             w.add_topic(topic.name, topic.type, topic.qos)
@@ -75,11 +76,12 @@ def write_run_bag(path: Path, result: SimResult, *, edit: CommandEdit | None = N
             w.write(topic, serialize_message(msg), log_time_ns=sent + DELAY_NS, publish_time_ns=sent)
 
         for k in range(len(result.t)):
-            stamp = ns_from_s(float(result.t[k]))
             wall = T0_NS + k * wall_period_ns
+            stamp = wall + 2_000 if realtime else ns_from_s(float(result.t[k]))
             road = (float(result.road[k, 0]), float(result.road[k, 1]))
-            put(CLOCK.name, clock_msg(stamp), wall)
-            put(ROAD.name, to_msg(pack_road(road, stamp)), wall + 1_000)
+            if not realtime:
+                put(CLOCK.name, clock_msg(stamp), wall)
+            put(ROAD.name, to_msg(pack_road(road, wall + 1_000 if realtime else stamp)), wall + 1_000)
             put(STATE.name, to_msg(pack_state(result.params, result.x[k], road, stamp)), wall + 2_000)
             if k not in skip_commands:
                 areas = result.cmd[k] if edit is None else edit(k, result.cmd[k].copy())

@@ -37,7 +37,11 @@ class ControlError(SavaError, ValueError):
 
 
 class CommandRejectedError(SavaError, ValueError):
-    """A valve command failed the safety checks (non-finite, wrong length)."""
+    """A valve command failed the safety checks; ``reason`` is the counter it is reported under."""
+
+    def __init__(self, message: str, *, reason: str = "invalid") -> None:
+        self.reason = reason
+        super().__init__(message)
 
 
 class BagError(SavaError, OSError):

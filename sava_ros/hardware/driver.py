@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from sava_ros.contract import JointArrays, s_from_ns, unpack_command
+from sava_ros.contract import JointArrays, s_from_ns
 from sava_ros.hardware.backend import Fault, FaultCode, ValveBackend, state_from_sample
 from sava_ros.models.layout import layout_for
 from sava_ros.models.params import PlantParams
@@ -49,7 +49,7 @@ class DriverLoop:
 
     def offer_command(self, msg: JointArrays, now_s: float) -> bool:
         """A /sava/valve_cmd arrived at ``now_s``; returns whether the guard accepted it."""
-        accepted = self.guard.submit(unpack_command(msg), now_s)
+        accepted = self.guard.submit_command(msg, now_s)
         self.latency.add(now_s - s_from_ns(msg.stamp_ns))
         return accepted
 

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from sava_ros.contract import DIAGNOSTICS, ESTOP, ROAD, STATE, VALVE_CMD, s_from_ns, unpack_command, unpack_road
+from sava_ros.contract import DIAGNOSTICS, ESTOP, ROAD, STATE, VALVE_CMD, s_from_ns, unpack_road
 from sava_ros.errors import GraphError
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics, from_msg, to_msg
@@ -116,7 +116,7 @@ class PlantNode(Node):
     def _on_command(self, msg: JointState) -> None:
         arrays = from_msg(msg)
         latency = time.perf_counter() - self._sent if self.lockstep else None
-        if not self.loop.offer_command(arrays.stamp_ns, unpack_command(arrays), self._now_s(), latency_s=latency):
+        if not self.loop.offer_command(arrays, self._now_s(), latency_s=latency):
             reason = self.loop.guard_status(self._now_s()).last_reason
             self.get_logger().warn(f"valve command not applied: {reason or 'stamped for another period'}",
                                    throttle_duration_sec=1.0)

@@ -20,6 +20,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from sava_ros.contract import VALVE_ENTRIES, JointArrays, unpack_command
 from sava_ros.errors import CommandRejectedError, ParameterError
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
@@ -73,16 +74,31 @@ class CommandGuard:
         try:
             clamped = validate_command(areas, self.params)
         except CommandRejectedError as err:
-            reason = "wrong length" if "must have 2" in str(err) else "non-finite"
-            self._rejected[reason] += 1
-            self._last_reason = str(err)
-            return False
+            return self._reject(err)
         if not np.array_equal(clamped, np.asarray(areas, dtype=float)):
             self._clamped += 1
         self._areas = clamped
         self._last_valid_t = t
         self._accepted += 1
         return True
+
+    def submit_command(self, msg: JointArrays, t: float) -> bool:
+        """Offer a /sava/valve_cmd message: entries are matched by name; a message whose arrays do not match
+        its names, or that lacks a valve, is rejected (never completed with a guess)."""
+        if len(msg.position) != len(msg.names):
+            return self._reject(CommandRejectedError(
+                f"valve command has {len(msg.names)} names but {len(msg.position)} positions", reason="wrong length"))
+        missing = [v for v in VALVE_ENTRIES if v not in msg.names]
+        if missing:
+            return self._reject(CommandRejectedError(
+                f"valve command lacks {', '.join(missing)} (has {', '.join(msg.names) or 'no entries'})",
+                reason="missing entry"))
+        return self.submit(unpack_command(msg), t)
+
+    def _reject(self, err: CommandRejectedError) -> bool:
+        self._rejected[err.reason] += 1
+        self._last_reason = str(err)
+        return False
 
     def state(self, t: float) -> GuardState:
         if self._estop:

@@ -121,19 +121,16 @@ class PlantLoop:
         elif stamp_ns >= self.t_ns and len(self._road_ahead) < ROAD_AHEAD_LIMIT:
             self._road_ahead[stamp_ns] = sample
 
-    def offer_command(self, stamp_ns: int, areas: np.ndarray, now_s: float, *,
-                      latency_s: float | None = None) -> bool:
-        """A command answering the state stamped ``stamp_ns`` arrived at ``now_s`` (the guard's clock).
-
-        The latency is ``now_s - stamp`` unless given (lockstep measures it on the wall clock).
-        """
-        if self.mode is Mode.LOCKSTEP and stamp_ns != self.t_ns:
+    def offer_command(self, msg: JointArrays, now_s: float, *, latency_s: float | None = None) -> bool:
+        """A /sava/valve_cmd answering the state stamped ``msg.stamp_ns`` arrived at ``now_s`` (the guard's
+        clock). The latency is ``now_s - stamp`` unless given (lockstep measures it on the wall clock)."""
+        if self.mode is Mode.LOCKSTEP and msg.stamp_ns != self.t_ns:
             self.counters.stale_commands += 1
             return False
-        accepted = self.guard.submit(areas, now_s)
-        self.latency.add(now_s - s_from_ns(stamp_ns) if latency_s is None else latency_s)
+        accepted = self.guard.submit_command(msg, now_s)
+        self.latency.add(now_s - s_from_ns(msg.stamp_ns) if latency_s is None else latency_s)
         if accepted:
-            self._cmd_stamp_ns = stamp_ns
+            self._cmd_stamp_ns = msg.stamp_ns
         return accepted
 
     def has_road(self) -> bool:

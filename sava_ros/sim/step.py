@@ -86,9 +86,10 @@ def validate_command(valve_areas: Sequence[float] | np.ndarray, params: PlantPar
     """Clamp a valve command to [A_vmin, A_vmax]; reject non-finite or wrong-length commands."""
     a = np.asarray(valve_areas, dtype=float)
     if a.shape != (2,):
-        raise CommandRejectedError(f"valve command must have 2 areas (seat, suspension), got shape {a.shape}")
+        raise CommandRejectedError(f"valve command must have 2 areas (seat, suspension), got shape {a.shape}",
+                                   reason="wrong length")
     if not np.all(np.isfinite(a)):
-        raise CommandRejectedError(f"valve command has a non-finite area: {a.tolist()}")
+        raise CommandRejectedError(f"valve command has a non-finite area: {a.tolist()}", reason="non-finite")
     lim = hyd.area_limits(params)
     return np.clip(a, lim[:, 0], lim[:, 1])
 

@@ -77,3 +77,18 @@ def test_fuzzed_commands_always_leave_valid_areas(cmd: list[float]) -> None:
     out = g.output(0.0)
     assert out.shape == (2,) and np.all(np.isfinite(out))
     assert np.all(out >= LIM[:, 0]) and np.all(out <= LIM[:, 1])
+
+
+def test_command_messages_are_matched_by_name() -> None:
+    from sava_ros.contract import JointArrays, pack_command
+
+    g = CommandGuard(P, command_timeout=1.0)
+    empty = np.zeros(0)
+    assert g.submit_command(pack_command(np.array([6e-6, 9e-6]), 0), 0.0)
+    swapped = JointArrays(("valve_suspension", "valve_seat"), np.array([9e-6, 6e-6]), empty, empty, 0)
+    assert g.submit_command(swapped, 0.0)
+    np.testing.assert_array_equal(g.output(0.0), [6e-6, 9e-6])
+    assert not g.submit_command(JointArrays(("valve_seat",), np.array([6e-6]), empty, empty, 0), 0.0)
+    ragged = JointArrays(("valve_seat", "valve_suspension"), np.array([6e-6]), empty, empty, 0)
+    assert not g.submit_command(ragged, 0.0)
+    assert g.status(0.0).rejected == {"missing entry": 1, "wrong length": 1}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sava_ros.contract import ns_from_s, unpack_state
+from sava_ros.contract import ns_from_s, pack_command, unpack_state
 from sava_ros.control import make_controller
 from sava_ros.errors import ParameterError
 from sava_ros.models import sava as hyd
@@ -33,7 +33,7 @@ def test_lockstep_sequence_equals_offline_simulation(model: str) -> None:
         states.append(unpack_state(loop.layout, msg))
         ctrl.offer_state(unpack_state(loop.layout, msg), msg.stamp_ns, t)
         areas, stamp = ctrl.command(t)
-        assert loop.offer_command(stamp, areas, t)
+        assert loop.offer_command(pack_command(areas, stamp), t)
         assert loop.ready()
         loop.step()
     assert np.array_equal(np.array(states), offline.x)
@@ -43,7 +43,7 @@ def test_lockstep_ignores_commands_and_roads_for_other_periods() -> None:
     p = PlantParams()
     loop = PlantLoop(p, mode="lockstep", duration=0.01, command_timeout=0.005)
     loop.offer_road(loop.t_ns + 1, (0.0, 0.0))
-    assert not loop.offer_command(ns_from_s(0.001), np.array([6e-6, 9e-6]), 0.0)
+    assert not loop.offer_command(pack_command(np.array([6e-6, 9e-6]), ns_from_s(0.001)), 0.0)
     assert loop.counters.stale_commands == 1 and not loop.ready()
 
 
@@ -52,7 +52,7 @@ def test_realtime_watchdog_drives_the_valves_to_failsafe() -> None:
     dt = p.integration.dt
     loop = PlantLoop(p, mode="realtime", duration=1.0, command_timeout=5 * dt)
     lim = hyd.area_limits(p)
-    loop.offer_command(0, lim[:, 1], 0.0)
+    loop.offer_command(pack_command(lim[:, 1], 0), 0.0)
     applied = [loop.step(now_s=k * dt) for k in range(10)]
     np.testing.assert_array_equal(applied[5], lim[:, 1])  # 5 periods old: still inside the timeout
     np.testing.assert_array_equal(applied[6], hyd.passive_areas(p))  # then fail-safe

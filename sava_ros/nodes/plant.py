@@ -32,6 +32,8 @@ from sava_ros.nodes.runtime import (
 from sava_ros.runconfig import PlantRunConfig
 from sava_ros.sim.loops import Mode, PlantLoop
 
+#: Lockstep: how long the plant waits for a period's road sample before it repeats the /clock tick.
+CLOCK_RESEND_S = 0.1
 #: At the end of a run, how long the plant waits for its subscribers to acknowledge every message.
 ACK_TIMEOUT_S = 2.0
 
@@ -76,6 +78,7 @@ class PlantNode(Node):
         self.get_logger().info("peers connected: running")
         if self.lockstep:
             self._publish_period()
+            self.create_timer(CLOCK_RESEND_S, self._resend_clock)
         else:
             self._t0_ns = self.get_clock().now().nanoseconds
             self.create_timer(self.loop.params.integration.dt, self._on_tick)
@@ -84,6 +87,13 @@ class PlantNode(Node):
         self.clock_pub.publish(clock_msg(self.loop.t_ns))  # type: ignore[union-attr]
         self._state_due = True
         self._publish_state_when_road_is_in()
+
+    def _resend_clock(self) -> None:
+        """Waiting for the road sample of this period for a while: the road node may have matched /clock
+        after the tick went out (another sim-time subscriber satisfied the start check), so tick again.
+        The road node publishes only samples it has not sent yet, so a repeated tick is harmless."""
+        if self._state_due and not self.loop.done:
+            self.clock_pub.publish(clock_msg(self.loop.t_ns))  # type: ignore[union-attr]
 
     def _publish_state_when_road_is_in(self) -> None:
         if self._state_due and self.loop.has_road():

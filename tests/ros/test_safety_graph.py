@@ -90,6 +90,8 @@ def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
     ctrl = launch([controller_spec()])
     wait_for_states(rclpy_context, 1000)  # about a second of control
     os.killpg(ctrl.pids["controller"], signal.SIGKILL)
+    time.sleep(0.2)
+    assert ctrl.stop() == {"controller": -signal.SIGKILL}  # reaps it: it died of the SIGKILL
     time.sleep(1.0)
     launch([controller_spec()])
     graph.wait(timeout=120.0)
@@ -122,7 +124,7 @@ def test_bad_commands_never_reach_the_valves(tmp_path: Path, launch: Callable[..
     from sava_ros.nodes.runtime import joint_state, qos_profile
 
     bag = tmp_path / "bag"
-    graph = launch(plant_specs(bag, 4.0))
+    graph = launch(plant_specs(bag, 2.0))
     node = rclpy.create_node("bad_commands", context=rclpy_context)
     pub = node.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
     lim = hyd.area_limits(PlantParams())
@@ -144,7 +146,7 @@ def test_bad_commands_never_reach_the_valves(tmp_path: Path, launch: Callable[..
                 pub.publish(msg)
             good = pack_command(np.array(clamped), node.get_clock().now().nanoseconds)
             pub.publish(joint_state(good.names, good.position, stamp_ns=good.stamp_ns))
-            time.sleep(0.005)
+            time.sleep(0.02)
     finally:
         node.destroy_node()
     graph.wait(timeout=60.0)

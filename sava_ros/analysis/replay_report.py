@@ -23,8 +23,9 @@ from sava_ros.analysis.report import FIGURES, results_json
 from sava_ros.errors import SavaError
 from sava_ros.models.layout import ModelKind
 
-#: Columns of the per-run time-response figures (beside the seat acceleration of the model).
-RUN_COLUMNS = ("stroke1", "stroke2", "cmd1", "cmd2")
+#: Columns of the per-run time-response figures beside the seat acceleration (the valves show in the
+#: switching rates; a figure each costs more than the rest of a run's analysis).
+RUN_COLUMNS = ("stroke1", "stroke2")
 #: Figures of sava reproduce that are not the figure of a table: the white-noise TEST 1 runs make them.
 EXTRA_FIGURE_GROUPS = {7: (ModelKind.LUMPED, Road.WHITE_NOISE), 10: (ModelKind.LUMPED, Road.WHITE_NOISE)}
 

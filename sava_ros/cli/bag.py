@@ -53,7 +53,7 @@ def _play(args: argparse.Namespace) -> int:
     options = PlayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics or ()),
                           start_offset=args.start_offset, clock_hz=args.clock or 0.0,
                           wait_for_subscribers=args.wait_for_subscribers, wait_timeout=args.wait_timeout)
-    report = play_bag(args.path, options)
+    report = play_bag(args.path, options, announce=lambda line: print(line, flush=True))
     for topic, why in report.skipped_topics.items():
         print(f"sava bag play: not playing {topic}: {why}", file=sys.stderr)
     counts = ", ".join(f"{t}={n}" for t, n in sorted(report.published.items())) or "nothing"

@@ -230,8 +230,8 @@ class Player:
 def ros_session(name: str, env: Mapping[str, str] | None = None) -> Iterator[Node]:
     """rclpy initialised (in the environment ``env`` if given, e.g. a private domain) with one node.
 
-    Python's own SIGINT handling stays (KeyboardInterrupt stops a playback between two messages) and
-    SIGTERM is turned into the same, so a killed player still shuts rclpy down cleanly.
+    rclpy installs no signal handlers: SIGINT and SIGTERM raise KeyboardInterrupt (a playback stops between
+    two messages), so a stopped player still shuts rclpy down cleanly.
     """
     saved = {k: os.environ.get(k) for k in (env or {})}
     removed = {k: os.environ[k] for k in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
@@ -239,6 +239,9 @@ def ros_session(name: str, env: Mapping[str, str] | None = None) -> Iterator[Nod
     os.environ.update(env or {})
     for k in removed:
         del os.environ[k]
+    # set both explicitly: a process started in the background inherits SIGINT ignored, and Python then
+    # installs no KeyboardInterrupt handler of its own
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     old_term = signal.signal(signal.SIGTERM, _interrupt)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node(name)
@@ -248,6 +251,7 @@ def ros_session(name: str, env: Mapping[str, str] | None = None) -> Iterator[Nod
         node.destroy_node()
         rclpy.try_shutdown()
         signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
@@ -260,8 +264,9 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
-def play_bag(path: str | Path, options: PlayOptions) -> PlayReport:
-    """``sava bag play``: play the bag at ``path`` in the current ROS environment."""
+def play_bag(path: str | Path, options: PlayOptions, *, announce: Callable[[str], None] | None = None) -> PlayReport:
+    """``sava bag play``: play the bag at ``path`` in the current ROS environment; ``announce`` gets one line
+    when the playback starts."""
     bag = open_bag(path)
     with ros_session("sava_player") as node:
         player = Player(node, bag, options)
@@ -271,6 +276,9 @@ def play_bag(path: str | Path, options: PlayOptions) -> PlayReport:
         except KeyboardInterrupt:
             player.report.interrupted = True
             return player.report
+        if announce is not None:
+            announce(f"playing {len(player.publishers)} topic(s) of {bag.path} at rate {options.rate:g}"
+                     f"{', looping' if options.loop else ''}; Ctrl-C stops")
         return player.play()
 
 

@@ -20,8 +20,8 @@ from sava_ros.sim.result import SimResult
 from tests.replay.bags import WALL_PERIOD_NS, run, write_run_bag
 
 CASES = ("passive", "seat", "suspension", "both")
-#: The swell runs of Tables 2 and 3: the metric window needs 4 s.
-SWELL_S = 4.0
+#: The swell runs of Tables 2 and 3 [s]: the bump is over by 0.56 s; the 0-4 s window takes what there is.
+SWELL_S = 2.0
 
 
 @pytest.fixture(scope="module")

@@ -44,7 +44,6 @@ def test_graph_bag_is_the_offline_run(graph_bag: Path) -> None:
 
 @pytest.mark.ros
 def test_real_controller_node_reproduces_the_bag(graph_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # (a mismatch is found by the same comparison as in-process: test_verify_controller.py)
     assert main(["bag", "verify-controller", str(graph_bag), "--ros"]) == 0
     assert f"all {round(DURATION * 1000)} recorded commands reproduced" in capsys.readouterr().out
-    assert main(["bag", "verify-controller", str(graph_bag), "--ros", "--controller", "groundhook"]) == 1
-    assert "first at state" in capsys.readouterr().out

@@ -80,28 +80,20 @@ def test_play_every_message_at_half_the_recorded_time(played_bag: Path, domain_e
 
 
 @pytest.mark.ros
-def test_topics_filter_and_clock(played_bag: Path, domain_env: dict[str, str], tmp_path: Path) -> None:
+def test_topics_filter_start_offset_and_clock(played_bag: Path, domain_env: dict[str, str], tmp_path: Path) -> None:
     heard, stdout = play(played_bag, domain_env, tmp_path / "heard.json", "--topics", STATE.name, CLOCK.name,
-                         "--clock", "100")
-    assert len(heard[STATE.name]) == N_PERIODS
+                         "--clock", "100", "--start-offset", "0.3")
+    first = 300_000_000 // PERIOD_NS  # the state of period k is sent at k * 10 ms + 2 us of log time
+    assert [s for _, s in heard[STATE.name]] == [k * 1_000_000 for k in range(first, N_PERIODS)]
     assert heard[ROAD.name] == [] and heard[VALVE_CMD.name] == [] and heard[DIAGNOSTICS.name] == []
     clock = np.array(heard[CLOCK.name])
-    recorded_span = (N_PERIODS - 1) * PERIOD_NS * 1e-9
-    # the player's own /clock in bag (log) time at 100 Hz, not the recorded sim-time /clock
-    assert len(clock) == pytest.approx(100 * recorded_span, abs=15)
+    played_span = (N_PERIODS - first) * PERIOD_NS * 1e-9
+    # the player's own /clock in bag (log) time at 100 Hz from the offset on, not the recorded sim-time /clock
+    assert len(clock) == pytest.approx(100 * played_span, abs=10)
     assert np.all(np.diff(clock[:, 1]) > 0)
-    assert T0_NS <= clock[0, 1] < T0_NS + PERIOD_NS
+    assert T0_NS + first * PERIOD_NS <= clock[0, 1] < T0_NS + (first + 1) * PERIOD_NS
     assert clock[-1, 1] <= T0_NS + N_PERIODS * PERIOD_NS
     assert "/clock ticks=" in stdout
-
-
-@pytest.mark.ros
-def test_start_offset_skips_the_beginning(played_bag: Path, domain_env: dict[str, str], tmp_path: Path) -> None:
-    heard, _ = play(played_bag, domain_env, tmp_path / "heard.json", "--topics", STATE.name,
-                    "--start-offset", "0.3", "--rate", "4")
-    stamps = [s for _, s in heard[STATE.name]]
-    first = 300_000_000 // PERIOD_NS  # the state sent 2 us after period k's start is at k * 10 ms + 2 us
-    assert stamps == [k * 1_000_000 for k in range(first, N_PERIODS)]
 
 
 def test_qos_from_the_recorded_profiles() -> None:
@@ -115,3 +107,34 @@ def test_qos_from_the_recorded_profiles() -> None:
     assert both.reliability == "best_effort" and both.depth == 100  # one best-effort publisher: best effort
     assert qos_from_offered(unknown).depth == 10
     assert qos_from_offered("not: [yaml") == qos_from_offered("")
+
+
+@pytest.mark.ros
+def test_ctrl_c_stops_a_looping_playback(played_bag: Path, domain_env: dict[str, str]) -> None:
+    player = subprocess.Popen([sys.executable, "-m", "sava_ros.cli.main", "bag", "play", str(played_bag), "--loop",
+                               "--clock"], env=domain_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert player.stdout is not None
+        assert player.stdout.readline().startswith("playing 4 topic(s)")  # the recorded /clock is replaced
+        player.send_signal(signal.SIGINT)
+        out, err = player.communicate(timeout=PROCESS_TIMEOUT_S)
+    finally:
+        if player.poll() is None:
+            player.kill()
+            player.communicate()
+    assert player.returncode == 0, err
+    assert "stopped by Ctrl-C" in out and "Traceback" not in err
+
+
+@pytest.mark.ros
+def test_damaged_bag_plays_what_is_readable(tmp_path: Path, domain_env: dict[str, str]) -> None:
+    bag = write_run_bag(tmp_path / "cut", run(duration=1.0), chunk_size=16 * 1024, wall_period_ns=10_000)
+    mcap = bag / "cut_0.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    (bag / "metadata.yaml").unlink()
+    player = subprocess.run([sys.executable, "-m", "sava_ros.cli.main", "bag", "play", str(bag)], env=domain_env,
+                            capture_output=True, text=True, timeout=PROCESS_TIMEOUT_S)
+    assert player.returncode == 0, player.stderr
+    played = int(player.stdout.split("played ")[1].split(" messages")[0])
+    assert 0 < played < 4 * 1000
+    assert "sava bag play: warning: bag" in player.stderr and "sava bag repair" in player.stderr

@@ -180,9 +180,9 @@ def infer_case(result: SimResult) -> Case:
     """Which valves the controller moved: a valve whose every command is the passive opening exactly (as a
     case that holds it passive commands) is not controlled."""
     passive = hyd.passive_areas(result.params)
-    moved = tuple(bool(np.any(result.cmd[:, i] != passive[i])) for i in range(2))
+    seat, suspension = (bool(np.any(result.cmd[:, i] != passive[i])) for i in range(2))
     return {(False, False): Case.PASSIVE, (True, False): Case.SEAT, (False, True): Case.SUSPENSION,
-            (True, True): Case.BOTH}[moved]
+            (True, True): Case.BOTH}[(seat, suspension)]
 
 
 def joint_arrays_of(msg: Any) -> JointArrays:
@@ -277,7 +277,7 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
         params = PlantParams.default(infer_model(names))
     layout = layout_for(params.model)
     order = sorted(range(len(stream.states)), key=lambda i: stream.states[i][0].stamp_ns)
-    states = []
+    states: list[tuple[JointArrays, int, int]] = []
     for i in order:
         if states and stream.states[i][0].stamp_ns == states[-1][0].stamp_ns:
             stream.warnings.append(f"a second {STATE.name} stamped {states[-1][0].stamp_ns} ns was ignored")

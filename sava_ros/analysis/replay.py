@@ -37,6 +37,8 @@ from sava_ros.analysis.recorded import RecordedRun
 from sava_ros.analysis.reproduction import (
     SEAT_COLUMN,
     TYRE_FORCE,
+    ComfortRow,
+    ControllerRow,
     Reproduction,
     comfort_rows,
     controller_rows,
@@ -129,7 +131,8 @@ def _group_reproduction(config: ExperimentConfig, res: ExperimentResults, contro
     transfers: dict[tuple[ModelKind, str], dict[Case, Transfer]] = {}
     swell: dict[ModelKind, dict[Case, SimResult]] = {}
     psd = (np.zeros(0), np.zeros(0))
-    comfort_all, controllers_all = [], []
+    comfort_all: list[ComfortRow] = []
+    controllers_all: list[ControllerRow] = []
     for model in res.models:
         for road in res.roads:
             keys = [k for k in res.runs if k.model is model and k.road is road]

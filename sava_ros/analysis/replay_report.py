@@ -13,6 +13,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sava_ros.analysis import figures as F
 from sava_ros.analysis import tables as T
 from sava_ros.analysis.metrics import MetricSettings, transfer
@@ -152,6 +154,17 @@ def results(a: Analysis) -> dict[str, Any]:
     return out
 
 
+def _finite(value: Any) -> Any:
+    """NaN and infinities (a rate of one message, no latency sample) as null: strict JSON has no NaN."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
 def _figure_group(name: str) -> tuple[ModelKind, Road]:
     number = int(name[3:5])  # "figNN_...png", the names of report.FIGURES
     spec = next((s for s in TABLES_BY_NUMBER.values() if s.figure == number), None)
@@ -189,7 +202,7 @@ def write_outputs(a: Analysis, out: Path) -> list[Path]:
         for name, fig in figs.items():
             fig.savefig(out / name, dpi=110)
             paths.append(out / name)
-        (out / "results.json").write_text(json.dumps(results(a), indent=1, default=float) + "\n")
+        (out / "results.json").write_text(json.dumps(_finite(results(a)), indent=1, allow_nan=False) + "\n")
         (out / "report.md").write_text(report_markdown(a))
     except OSError as err:
         raise SavaError(f"cannot write the analysis into {out}: {err.strerror or err}") from err

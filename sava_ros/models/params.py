@@ -226,11 +226,22 @@ def to_dict(obj: Any) -> dict[str, Any]:
     return out
 
 
+def _finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond the float range (YAML reads 1000...0 as a Python int)
+        return False
+
+
 def from_dict(cls: type[T], data: dict[str, Any], *, path: str = "") -> T:
     """Build ``cls`` from a nested dict; unknown keys and wrong types are errors naming the key."""
     if not isinstance(data, dict):
         raise ConfigFileError(f"{path or cls.__name__}: expected a mapping, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    not_names = [k for k in data if not isinstance(k, str)]
+    if not_names:
+        raise ConfigFileError(f"{path or cls.__name__}: key {not_names[0]!r} is not a parameter name; "
+                              f"valid keys here: {', '.join(sorted(fields))}")
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigFileError(
@@ -251,6 +262,8 @@ def from_dict(cls: type[T], data: dict[str, Any], *, path: str = "") -> T:
                 raise ParameterError(key, f"must be one of {choices}, got {value!r}") from err
         elif isinstance(current, bool) or not isinstance(value, int | float) or isinstance(value, bool):
             raise ParameterError(key, f"must be a number, got {value!r}")
+        elif not _finite(value):  # NaN, inf, or an integer too large for a float
+            raise ParameterError(key, f"must be a finite number, got {value!r}")
         elif isinstance(current, int) and not isinstance(current, bool):
             if float(value) != int(value):
                 raise ParameterError(key, f"must be an integer, got {value!r}")
@@ -264,15 +277,19 @@ def load_params(path: str | Path) -> PlantParams:
     """Read a YAML parameter file (any subset of the fields of :class:`PlantParams`)."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except FileNotFoundError as err:
         raise ConfigFileError(f"parameter file {p} not found; pass an existing YAML file") from err
     except OSError as err:
         raise ConfigFileError(f"cannot read parameter file {p}: {err.strerror}") from err
+    except UnicodeDecodeError as err:
+        raise ConfigFileError(f"parameter file {p} is not UTF-8 text (byte {err.start}); pass a YAML file") from err
     try:
         data = yaml.safe_load(text) or {}
     except yaml.YAMLError as err:
         raise ConfigFileError(f"parameter file {p} is not valid YAML: {err}") from err
+    except (ValueError, RecursionError) as err:  # a bad date, !!int or !!float scalar; nesting too deep
+        raise ConfigFileError(f"parameter file {p} is not valid YAML: {type(err).__name__}: {err}") from err
     return from_dict(PlantParams, data)
 
 

@@ -35,7 +35,9 @@ def read_profile_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
     dist: list[float] = []
     height: list[float] = []
     seen_data_line = False
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    # read_text has already turned \r\n and \r into \n; splitlines() would also split at \f, \v, \x1c...
+    # and so number the lines differently from an editor
+    for lineno, raw in enumerate(text.split("\n"), start=1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue

@@ -186,7 +186,8 @@ class Player:
     def _play_once(self, before_publish: Callable[[BagMessage], None] | None) -> None:
         opts = self.options
         offset_ns = round(opts.start_offset * NS_PER_S)
-        start = time.perf_counter()
+        scale = 1.0 / NS_PER_S / opts.rate if math.isfinite(opts.rate) else 0.0  # wall s per bag ns
+        start: float | None = None  # wall time of bag time t0 + offset: set once skipping is over
         t0: int | None = None
         next_tick = 0  # /clock ticks published so far in this pass
         for message in self.bag.messages(strict=False):
@@ -194,10 +195,12 @@ class Player:
             rel = message.log_time_ns - t0 - offset_ns
             if rel < 0:
                 continue
+            if start is None:
+                start = time.perf_counter() - rel * scale
             pub = self.publishers.get(message.topic)
             if pub is None:
                 continue
-            due = start + rel / NS_PER_S / opts.rate if math.isfinite(opts.rate) else start
+            due = start + rel * scale
             next_tick = self._sleep_until(due, start, t0 + offset_ns, next_tick)
             if before_publish is not None:
                 before_publish(message)

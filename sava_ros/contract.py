@@ -107,6 +107,8 @@ ALL_TOPICS: tuple[Topic, ...] = (ROAD, STATE, VALVE_CMD, CLOCK, DIAGNOSTICS, EST
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}
 
 ROAD_ENTRY = "road"
+#: metadata.yaml custom_data key under which the graph runner stores the run's description (JSON).
+RUN_INFO_KEY = "sava_run"
 
 # --- /sava/state, /sava/road and /sava/valve_cmd entry layouts (pure: arrays in, arrays out) -------------
 

@@ -87,6 +87,9 @@ class RecorderRunConfig(Validated):
     split_duration_s: float = param_field(0.0, "s", "start a new file past this duration (0: never)", ge=0.0,
                                           source="-")
     discovery_period: float = param_field(1.0, "s", "how often new topics are looked for", gt=0.0, source="-")
+    run_info: str = field(default="", metadata={
+        "unit": "-", "doc": "JSON description of the run (plant parameters, controller, case, road), stored in "
+        "metadata.yaml custom_data 'sava_run' so that analysis needs no guessing", "source": "-"})
 
     def _check(self) -> None:
         if not self.path:

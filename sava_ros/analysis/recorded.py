@@ -21,6 +21,7 @@ realtime).
 from __future__ import annotations
 
 import dataclasses
+import json
 import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -36,6 +37,7 @@ from sava_ros.contract import (
     DIAGNOSTICS,
     NS_PER_S,
     ROAD,
+    RUN_INFO_KEY,
     STATE,
     VALVE_CMD,
     JointArrays,
@@ -48,7 +50,7 @@ from sava_ros.control.base import Case
 from sava_ros.errors import BagError, SavaError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, layout_for
-from sava_ros.models.params import PlantParams
+from sava_ros.models.params import PlantParams, from_dict
 from sava_ros.sim.result import SimResult
 
 #: A log-time interval longer than this many median intervals counts as a gap.
@@ -259,6 +261,16 @@ def _topic_timing(topic: str, log_ns: list[int]) -> TopicTiming:
                        Percentiles.of_ns(intervals), gaps)
 
 
+def recorded_params(path: Path) -> PlantParams | None:
+    """The plant parameters ``sava graph`` stored in the bag's metadata (custom_data), if any."""
+    try:
+        meta = open_bag(path).metadata or {}
+        text = (meta.get("custom_data") or {}).get(RUN_INFO_KEY)
+        return from_dict(PlantParams, json.loads(text)["params"]) if text else None
+    except (SavaError, ValueError, KeyError, TypeError):
+        return None  # no usable description: fall back to the model the entries show
+
+
 def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> RecordedRun:
     """Rebuild the SimResult and timing of the graph run recorded in the bag at ``path``.
 
@@ -274,7 +286,7 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
                                "with the recorder node (sava-recorder) to analyse it")
     names = stream.states[0][0].names
     if params is None:
-        params = PlantParams.default(infer_model(names))
+        params = recorded_params(path) or PlantParams.default(infer_model(names))
     layout = layout_for(params.model)
     order = sorted(range(len(stream.states)), key=lambda i: stream.states[i][0].stamp_ns)
     states: list[tuple[JointArrays, int, int]] = []

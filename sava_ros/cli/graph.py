@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -10,6 +11,7 @@ from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
 from sava_ros.graph.runner import GraphConfig, run_graph
+from sava_ros.models.params import to_dict
 from sava_ros.road import make_road
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
 from sava_ros.sim.loops import Mode
@@ -37,7 +39,10 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
     make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
     recorder = None
     if args.bag is not None:
-        recorder = RecorderRunConfig(path=str(args.bag.resolve()), compression=args.compression)
+        info = {"params": to_dict(params), "controller": args.controller, "case": args.case, "road": args.road,
+                "speed_kmh": args.speed_kmh, "seed": args.seed, "mode": args.mode, "duration": args.duration}
+        recorder = RecorderRunConfig(path=str(args.bag.resolve()), compression=args.compression,
+                                     run_info=json.dumps(info, sort_keys=True))
     mode = Mode(args.mode)
     return GraphConfig(
         params=params,
@@ -61,8 +66,11 @@ def format_summary(s: dict[str, object]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
-    if args.bag is not None and not args.bag.parent.exists():
-        raise SavaError(f"directory {args.bag.parent} does not exist; create it first")
+    if args.bag is not None:
+        try:
+            args.bag.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
     sink = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     summary = run_graph(cfg, sink=sink, single_process=args.single_process)
     print(format_summary(summary))

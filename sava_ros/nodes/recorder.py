@@ -22,7 +22,7 @@ from rclpy.node import Node
 
 from sava_ros.bag import BagWriter
 from sava_ros.bag.errors import BagSchemaError
-from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, TOPICS_BY_NAME, QosSpec
+from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec
 from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters
 from sava_ros.runconfig import RecorderRunConfig
 
@@ -41,7 +41,8 @@ class RecorderNode(Node):
         mb = self.cfg.split_size_mb
         self.writer = BagWriter(self.cfg.path, compression=self.cfg.compression,
                                 split_size_bytes=int(mb * 2**20) if mb > 0 else None,
-                                split_duration_s=self.cfg.split_duration_s or None)
+                                split_duration_s=self.cfg.split_duration_s or None,
+                                custom_data={RUN_INFO_KEY: self.cfg.run_info} if self.cfg.run_info else None)
         self._exclude = re.compile(self.cfg.exclude) if self.cfg.exclude else None
         self._regex = re.compile(self.cfg.regex) if self.cfg.regex else None
         self.counts: dict[str, int] = {}

@@ -21,7 +21,7 @@ from typing import Any
 from rclpy.node import Node
 
 from sava_ros.bag import BagWriter
-from sava_ros.bag.errors import BagSchemaError
+from sava_ros.bag.errors import BagSchemaError, BagWriteError
 from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec
 from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters
 from sava_ros.runconfig import RecorderRunConfig
@@ -47,6 +47,7 @@ class RecorderNode(Node):
         self._regex = re.compile(self.cfg.regex) if self.cfg.regex else None
         self.counts: dict[str, int] = {}
         self.total = 0
+        self.write_failed: BagWriteError | None = None
         wanted = self.cfg.topics or tuple(t.name for t in ALL_TOPICS)
         for name in wanted:
             topic = TOPICS_BY_NAME.get(name)
@@ -69,8 +70,12 @@ class RecorderNode(Node):
         self.counts[name] = 0
 
         def on_message(data: bytes, info: dict[str, Any], topic: str = name) -> None:
-            self.writer.write(topic, data, log_time_ns=info["received_timestamp"],
-                              publish_time_ns=info["source_timestamp"])
+            try:
+                self.writer.write(topic, data, log_time_ns=info["received_timestamp"],
+                                  publish_time_ns=info["source_timestamp"])
+            except BagWriteError as err:  # disk full, file-size limit: the recording cannot go on
+                self.write_failed = err
+                raise
             self.counts[topic] += 1
             self.total += 1
 
@@ -85,7 +90,15 @@ class RecorderNode(Node):
                 self._record(name, types[0], QosSpec())
 
     def destroy_node(self) -> None:
-        self.writer.close()
+        if self.write_failed is not None:
+            # The disk refused a write: finishing the file would only fail again (or append a summary
+            # after a torn chunk). It stays unfinished, readable up to its last whole chunk, for repair.
+            super().destroy_node()
+            return
+        try:
+            self.writer.close()
+        finally:
+            super().destroy_node()
         recorded = {k: v for k, v in self.counts.items() if v >= 0}
         line = (f"bag {self.cfg.path} closed: {sum(recorded.values())} messages "
                 + ", ".join(f"{k}={v}" for k, v in sorted(recorded.items())))
@@ -93,7 +106,6 @@ class RecorderNode(Node):
             self.get_logger().info(line)
         else:  # after Ctrl-C the logger's /rosout publisher is gone
             print(f"[INFO] [sava_recorder]: {line}", file=sys.stderr, flush=True)
-        super().destroy_node()
 
 
 #: On Ctrl-C / SIGTERM the recorder keeps taking what is queued until nothing arrived for DRAIN_IDLE_S
@@ -109,7 +121,6 @@ def main(args: list[str] | None = None) -> None:
     from rclpy.signals import SignalHandlerOptions
 
     from sava_ros.errors import SavaError
-    from sava_ros.nodes.runtime import EXIT_SAVA_ERROR
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -130,13 +141,32 @@ def main(args: list[str] | None = None) -> None:
             if node.total != before:
                 idle_since = time.monotonic()
     except SavaError as err:
-        rclpy.logging.get_logger("sava_recorder").error(f"error: {err}")
-        code = EXIT_SAVA_ERROR
+        code = _report(err, node)
     finally:
         if node is not None:
-            node.destroy_node()
+            try:
+                node.destroy_node()
+            except SavaError as err:  # closing the bag failed (e.g. no room for its summary)
+                code = _report(err, node)
         rclpy.try_shutdown()
     sys.exit(code)
+
+
+def _report(err: Exception, node: RecorderNode | None) -> int:
+    """One error line (what failed, where, what to do); returns the exit code."""
+    import rclpy
+
+    from sava_ros.nodes.runtime import EXIT_SAVA_ERROR
+
+    line = f"error: {err}"
+    if node is not None and isinstance(err, BagWriteError):
+        line += (f"; recording stopped after {node.total} messages; the bag is readable up to its last complete "
+                 f"chunk: free space (or raise the limit), then run `sava bag repair {node.cfg.path}`")
+    if rclpy.ok():
+        rclpy.logging.get_logger("sava_recorder").error(line)
+    else:
+        print(f"[ERROR] [sava_recorder]: {line}", file=sys.stderr, flush=True)
+    return EXIT_SAVA_ERROR
 
 
 if __name__ == "__main__":

@@ -71,7 +71,7 @@ DIAG_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_
 CLOCK_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=100)
 #: What the recorder subscribes with: a deep reader queue (history is not part of QoS compatibility), so a
 #: burst it cannot write at once waits in the queue instead of being overwritten.
-RECORDER_DEPTH = 10_000
+RECORDER_DEPTH = 100_000
 #: An emergency stop latches: late joiners must see it.
 ESTOP_QOS = QosSpec(reliability="reliable", durability="transient_local", history="keep_last", depth=1)
 

@@ -190,3 +190,8 @@ def state_valves(bag: Path, *, strict: bool = True) -> tuple[np.ndarray, np.ndar
 def command_send_times(bag: Path, *, strict: bool = True) -> np.ndarray:
     """Send times [s] of the recorded /sava/valve_cmd, sorted."""
     return np.sort([m.publish_time_ns * 1e-9 for m in open_bag(bag).messages(["/sava/valve_cmd"], strict=strict)])
+
+
+def command_receive_times(bag: Path, *, strict: bool = True) -> np.ndarray:
+    """Receive (log) times [s] of the recorded /sava/valve_cmd at the recorder, sorted."""
+    return np.sort([m.log_time_ns * 1e-9 for m in open_bag(bag).messages(["/sava/valve_cmd"], strict=strict)])

@@ -282,3 +282,30 @@ def child_pid(fragment: str, *, required: bool = True) -> int | None:
     if required:
         raise AssertionError(f"no child process runs {fragment}")
     return None
+
+
+#: Longer than FastDDS's default participant lease (20 s), after which a SIGKILLed peer is unmatched.
+LEASE_S = 20.0
+
+
+@pytest.mark.slow
+def test_recorder_dead_past_the_dds_lease_does_not_stop_control(
+        tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
+    """The controller holds its first command until min_subscribers (plant + recorder) are matched; that
+    must not stop control when the recorder dies and DDS finally unmatches it."""
+    nodes = start_graph(launch, tmp_path / "bag")
+    wait_for_states(rclpy_context, WARMUP_STATES)
+    kill(nodes["recorder"], "recorder")
+    t0 = time.monotonic()
+    shares = []
+    while time.monotonic() - t0 < LEASE_S + 10.0:
+        valves = collect_valves(rclpy_context, 2.0)
+        shares.append((time.monotonic() - t0, float(np.mean(np.all(valves == PASSIVE, axis=1))) if len(valves)
+                       else 1.0, len(valves)))
+    for name in ("plant", "controller", "road"):
+        nodes[name].check()
+    print("\nrecorder dead: (s since kill, share of states at fail-safe, states) " +
+          ", ".join(f"({t:.0f}, {f:.0%}, {n})" for t, f, n in shares))
+    late = [f for t, f, _ in shares if t > LEASE_S + 4.0]
+    assert late and max(late) < CONTROL_GOES_ON_MAX_FAILSAFE, \
+        "control stopped once DDS unmatched the dead recorder (the controller waits for min_subscribers)"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -20,6 +22,7 @@ from sava_ros.graph.runner import parse_summary
 COMMAND_TIMEOUT_S = 0.05
 #: The controller's staleness limit in the fault tests [s], for the same reason.
 MAX_STATE_AGE_S = 0.05
+REPO = Path(__file__).resolve().parents[2]
 #: Realtime warm-up before the graph is considered running [states received].
 WARMUP_STATES = 500
 
@@ -195,3 +198,9 @@ def command_send_times(bag: Path, *, strict: bool = True) -> np.ndarray:
 def command_receive_times(bag: Path, *, strict: bool = True) -> np.ndarray:
     """Receive (log) times [s] of the recorded /sava/valve_cmd at the recorder, sorted."""
     return np.sort([m.log_time_ns * 1e-9 for m in open_bag(bag).messages(["/sava/valve_cmd"], strict=strict)])
+
+
+def sava(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    """The ``sava`` command line in a subprocess (exit code, stdout, stderr)."""
+    return subprocess.run([sys.executable, "-m", "sava_ros.cli.main", *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=REPO, check=False)

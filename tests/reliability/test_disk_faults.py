@@ -16,8 +16,7 @@ from pathlib import Path
 import pytest
 
 from sava_ros.graph.launcher import Launcher, NodeSpec
-from tests.reliability.graphs import controller_spec, plant_spec, recorder_spec, road_spec, topic_counts
-from tests.reliability.test_process_faults import sava
+from tests.reliability.graphs import controller_spec, plant_spec, recorder_spec, road_spec, sava, topic_counts
 
 pytestmark = pytest.mark.ros
 

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -42,6 +40,7 @@ from tests.reliability.graphs import (
     plant_spec,
     recorder_spec,
     road_spec,
+    sava,
     topic_counts,
     wait_for_states,
 )
@@ -60,19 +59,16 @@ PASSIVE = np.array(hyd.passive_areas(PlantParams()))
 #: 2-core machine the 50 ms watchdog trips now and then although the controller runs (measured up to
 #: ~30 %); a stopped controller gives 100 % once the watchdog fired.
 CONTROL_GOES_ON_MAX_FAILSAFE = 0.9
-REPO = Path(__file__).resolve().parents[2]
-
-
-def sava(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "sava_ros.cli.main", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=REPO, check=False)
 
 
 def kill(graph: Launcher, name: str) -> float:
     """SIGKILL node ``name``'s process group; return the wall time (time.time) of the kill."""
     t = time.time()
     os.killpg(graph.pids[name], signal.SIGKILL)
-    graph._children[name].proc.wait(timeout=10.0)
+    deadline = time.monotonic() + 10.0
+    while name not in graph.returncodes:
+        assert time.monotonic() < deadline, f"{name} survived SIGKILL"
+        time.sleep(0.01)
     return t
 
 

@@ -58,6 +58,8 @@ def soak(tmp_path: Path, launch: Callable[..., Launcher], duration: float) -> No
           f"/sava/valve_cmd {counts['/sava/valve_cmd']} (controller commands {commands}), "
           f"/sava/road {counts.get('/sava/road', 0)}")
     received = sum(int(ctrl[-1][3][k]) for k in ("commands", "stale_skips", "rejected_states"))
+    plant_got = int(summary["commands_accepted"]) + sum(v for k, v in summary.items() if k.startswith("rejected_"))
+    print(f"  plant received {plant_got} commands of the controller's {commands}")
     print(f"  controller received {received} states; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     growth = {}
     for name in graph.pids:

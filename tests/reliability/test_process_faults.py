@@ -31,7 +31,6 @@ from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
 from tests.reliability.graphs import (
-    COMMAND_TIMEOUT_S,
     WARMUP_STATES,
     command_send_times,
     controller_spec,
@@ -52,6 +51,9 @@ DEAD_S = 4.0
 #: Wall time after which a node is known to have been noticed as gone [s]: one diagnostics period plus
 #: scheduling slack on a loaded 2-core machine.
 NOTICE_S = 1.5
+#: After the plant dies the controller still answers the states already in its queue [s]: its staleness
+#: check uses the receive time, and on a loaded machine the queue holds up to ~0.5 s (latency p99).
+BACKLOG_S = 1.0
 #: A long plant run that the test ends itself [s].
 LONG_RUN_S = 120.0
 PASSIVE = np.array(hyd.passive_areas(PlantParams()))
@@ -65,10 +67,7 @@ def kill(graph: Launcher, name: str) -> float:
     """SIGKILL node ``name``'s process group; return the wall time (time.time) of the kill."""
     t = time.time()
     os.killpg(graph.pids[name], signal.SIGKILL)
-    deadline = time.monotonic() + 10.0
-    while name not in graph.returncodes:
-        assert time.monotonic() < deadline, f"{name} survived SIGKILL"
-        time.sleep(0.01)
+    assert graph.stop()[name] == -signal.SIGKILL  # reaps it (stop() only signals nodes still running)
     return t
 
 
@@ -122,12 +121,14 @@ def test_killed_plant_makes_the_controller_report_stale_state_and_stop(
     assert len({v["commands"] for *_, v in dead}) == 1, "the controller kept commanding without a plant"
     first_stale = min(t for t, _, msg, _ in diag if t > t_kill and msg.startswith("state stale"))
     cmd = command_send_times(bag)
-    assert not np.any((cmd > t_kill + COMMAND_TIMEOUT_S) & (cmd < t_restart)), "commands sent to a dead plant"
+    last_after_kill = cmd[cmd < t_restart].max() - t_kill
+    assert last_after_kill < BACKLOG_S, f"commands sent to a dead plant {last_after_kill:.2f} s after it died"
     assert np.any(cmd > t_restart), "control did not resume with the new plant"
-    after = [d for d in diag if d[0] > t_restart + NOTICE_S + 2.0]
-    assert not after or after[-1][2] == "running"
+    later = [int(v["commands"]) for t, _, _, v in diag if t > t_restart]
+    assert later and max(later) > int(dead[-1][3]["commands"]), "the controller's command count did not move again"
     print(f"\nplant killed: controller diagnostics say 'state stale' {first_stale - t_kill:.2f} s later "
-          f"({len(dead)} stale reports while dead, commands frozen at {dead[0][3]['commands']}); "
+          f"({len(dead)} stale reports while dead, commands frozen at {dead[0][3]['commands']}; the last command "
+          f"answered a queued state {1e3 * last_after_kill:.0f} ms after the kill); "
           f"{int(np.sum(cmd > t_restart))} commands after the restart")
 
 

@@ -21,6 +21,7 @@ Times: bag and message times are integer nanoseconds, core times float seconds; 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
@@ -102,6 +103,13 @@ ESTOP = Topic(
     "/sava/estop", "std_msgs/msg/Bool", ESTOP_QOS, "on change",
     "-", "true forces the fail-safe valve opening until a false arrives",
 )
+
+def input_qos(topic: Topic, *, realtime: bool) -> QosSpec:
+    """QoS a node subscribes to a control-loop input with. Lockstep: the topic's own (deep: nothing may be
+    lost). Realtime: keep only the newest sample, so a node that fell behind acts on the present, never
+    works through a backlog of old states or commands (history is not part of QoS compatibility)."""
+    return dataclasses.replace(topic.qos, history="keep_last", depth=1) if realtime else topic.qos
+
 
 ALL_TOPICS: tuple[Topic, ...] = (ROAD, STATE, VALVE_CMD, CLOCK, DIAGNOSTICS, ESTOP)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}

@@ -69,3 +69,9 @@ def test_command_packing_and_incomplete_commands() -> None:
     assert np.all(np.isnan(C.unpack_command(ragged)))
     road = C.pack_road((0.01, -0.2), 5)
     assert C.unpack_road(road) == (0.01, -0.2)
+
+
+def test_realtime_inputs_keep_only_the_newest_sample() -> None:
+    assert C.input_qos(C.STATE, realtime=False) == C.STATE.qos
+    rt = C.input_qos(C.STATE, realtime=True)
+    assert rt.depth == 1 and rt.history == "keep_last" and rt.reliability == C.STATE.qos.reliability

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 
-from sava_ros.contract import DIAGNOSTICS, STATE, VALVE_CMD, pack_command, s_from_ns, unpack_state
+from sava_ros.contract import DIAGNOSTICS, STATE, VALVE_CMD, input_qos, pack_command, s_from_ns, unpack_state
 from sava_ros.control import make_controller
 from sava_ros.control.lyapunov import LyapunovGains
 from sava_ros.errors import ControlError
@@ -50,7 +50,8 @@ class ControllerNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub = self.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
-        self.create_subscription(JointState, STATE.name, self._on_state, qos_profile(STATE.qos))
+        self.create_subscription(JointState, STATE.name, self._on_state,
+                                 qos_profile(input_qos(STATE, realtime=not self.lockstep)))
         self.on_state = self.lockstep or self.cfg.trigger == "state"
         if not self.on_state:
             self.create_timer(params.integration.dt, self._on_timer)
@@ -68,10 +69,9 @@ class ControllerNode(Node):
             self.get_logger().error(f"state message lacks entry {err}: is the plant running the "
                                     f"{self.layout.kind.value} model?", throttle_duration_sec=1.0)
             return
-        now = s_from_ns(arrays.stamp_ns) if self.lockstep else self._now_s()
-        self.loop.offer_state(x, arrays.stamp_ns, now)
+        self.loop.offer_state(x, arrays.stamp_ns)
         if self.on_state:
-            self._publish(now)
+            self._publish(s_from_ns(arrays.stamp_ns) if self.lockstep else self._now_s())
 
     def _on_timer(self) -> None:
         self._publish(self._now_s())

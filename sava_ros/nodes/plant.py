@@ -18,7 +18,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from sava_ros.contract import DIAGNOSTICS, ESTOP, ROAD, STATE, VALVE_CMD, s_from_ns, unpack_road
+from sava_ros.contract import DIAGNOSTICS, ESTOP, ROAD, STATE, VALVE_CMD, input_qos, s_from_ns, unpack_road
 from sava_ros.errors import GraphError
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics, from_msg, to_msg
@@ -51,8 +51,10 @@ class PlantNode(Node):
         self.state_pub = self.create_publisher(JointState, STATE.name, qos_profile(STATE.qos))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
         self.clock_pub = create_clock_publisher(self) if self.lockstep else None
-        self.create_subscription(JointState, ROAD.name, self._on_road, qos_profile(ROAD.qos))
-        self.create_subscription(JointState, VALVE_CMD.name, self._on_command, qos_profile(VALVE_CMD.qos))
+        rt = not self.lockstep
+        self.create_subscription(JointState, ROAD.name, self._on_road, qos_profile(input_qos(ROAD, realtime=rt)))
+        self.create_subscription(JointState, VALVE_CMD.name, self._on_command,
+                                 qos_profile(input_qos(VALVE_CMD, realtime=rt)))
         self.create_subscription(Bool, ESTOP.name, self._on_estop, qos_profile(ESTOP.qos))
         self.create_timer(self.cfg.diagnostics_period, self._publish_diagnostics)
         self._created, self._started, self._finished, self._sent = time.monotonic(), None, None, 0.0

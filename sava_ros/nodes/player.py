@@ -273,16 +273,16 @@ def play_bag(path: str | Path, options: PlayOptions, *, announce: Callable[[str]
     bag = open_bag(path)
     with ros_session("sava_player") as node:
         player = Player(node, bag, options)
-        try:
+        try:  # a Ctrl-C at any point from here on is a clean stop, also between the announcement and play()
             if options.wait_for_subscribers:
                 player.wait_for_subscribers()
+            if announce is not None:
+                announce(f"playing {len(player.publishers)} topic(s) of {bag.path} at rate {options.rate:g}"
+                         f"{', looping' if options.loop else ''}; Ctrl-C stops")
+            return player.play()
         except KeyboardInterrupt:
             player.report.interrupted = True
             return player.report
-        if announce is not None:
-            announce(f"playing {len(player.publishers)} topic(s) of {bag.path} at rate {options.rate:g}"
-                     f"{', looping' if options.loop else ''}; Ctrl-C stops")
-        return player.play()
 
 
 #: States played ahead of the controller's answers (well inside the state topic's queue depth).

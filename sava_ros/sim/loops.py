@@ -207,18 +207,18 @@ class ControllerLoop:
         self.max_state_age = max_state_age
         self._x: np.ndarray | None = None
         self._stamp_ns = 0
-        self._received_s = 0.0
         self.commands = 0
         self.stale_skips = 0
         self.rejected_states = 0
 
-    def offer_state(self, x: np.ndarray, stamp_ns: int, now_s: float) -> None:
+    def offer_state(self, x: np.ndarray, stamp_ns: int) -> None:
         self._x = x
         self._stamp_ns = stamp_ns
-        self._received_s = now_s
 
     def state_age(self, now_s: float) -> float:
-        return float("inf") if self._x is None else now_s - self._received_s
+        """Age of the newest state by its stamp [s]: the plant (or driver) stamps with the host clock the
+        controller reads, so a state that waited in a queue counts as old, not just a silent plant."""
+        return float("inf") if self._x is None else now_s - s_from_ns(self._stamp_ns)
 
     def command(self, now_s: float) -> tuple[np.ndarray, int] | None:
         """(areas, stamp of the answered state), or None when there is no state or it is stale."""

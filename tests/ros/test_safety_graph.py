@@ -44,19 +44,22 @@ def command_times(bag: Path) -> np.ndarray:
     return np.sort([m.publish_time_ns * 1e-9 for m in b.messages(["/sava/valve_cmd"])])  # send times
 
 
-def plant_specs(bag: Path, duration: float) -> list[NodeSpec]:
+def plant_specs(bag: Path, duration: float, state_subscribers: int) -> list[NodeSpec]:
+    """Recorder, road and plant; the plant starts once ``state_subscribers`` (recorder, controller) are in."""
     return [
         NodeSpec("recorder", node_argv("sava_ros.nodes.recorder", params={"path": str(bag)})),
         NodeSpec("road", node_argv("sava_ros.nodes.road", params={"mode": "realtime", "road": "white-noise",
-                                                                   "duration": duration})),
+                                                                   "duration": duration, "min_subscribers": 2})),
         NodeSpec("plant", node_argv("sava_ros.nodes.plant", params={
-            "mode": "realtime", "duration": duration, "command_timeout": TIMEOUT_S, "min_state_subscribers": 1}),
-            finishes=True),
+            "mode": "realtime", "duration": duration, "command_timeout": TIMEOUT_S,
+            "min_state_subscribers": state_subscribers}), finishes=True),
     ]
 
 
 def controller_spec() -> NodeSpec:
-    return NodeSpec("controller", node_argv("sava_ros.nodes.controller", params={"mode": "realtime"}))
+    # holds its commands until the plant and the recorder are matched, so the bag has all of them
+    return NodeSpec("controller", node_argv("sava_ros.nodes.controller", params={"mode": "realtime",
+                                                                               "min_subscribers": 2}))
 
 
 def wait_for_states(context: object, n: int, timeout: float = 60.0) -> None:
@@ -86,21 +89,24 @@ def wait_for_states(context: object, n: int, timeout: float = 60.0) -> None:
 def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
         tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
     bag = tmp_path / "bag"
-    graph = launch(plant_specs(bag, 8.0))
+    graph = launch(plant_specs(bag, 10.0, 2))
     ctrl = launch([controller_spec()])
-    wait_for_states(rclpy_context, 1000)  # about a second of control
+    wait_for_states(rclpy_context, 50)  # the graph runs
+    time.sleep(1.5)  # under control for a while
+    t_kill = time.time()
     os.killpg(ctrl.pids["controller"], signal.SIGKILL)
     time.sleep(0.2)
     assert ctrl.stop() == {"controller": -signal.SIGKILL}  # reaps it: it died of the SIGKILL
-    time.sleep(1.0)
+    time.sleep(1.5)
     launch([controller_spec()])
     graph.wait(timeout=120.0)
     graph.stop()
     t, areas = states(bag)
     cmd = command_times(bag)
+    assert len(cmd) > 100, f"only {len(cmd)} commands recorded"
     gaps = np.diff(cmd)
     k = int(np.argmax(gaps))
-    assert gaps[k] > 0.8, "no gap in the commands where the controller was dead"
+    assert gaps[k] > 0.8 and cmd[k] < t_kill < cmd[k + 1], "no gap in the commands where the controller was dead"
     t_last, t_back = cmd[k], cmd[k + 1]
     passive = np.array(hyd.passive_areas(PlantParams()))
     after = (t > t_last) & (t < t_back)
@@ -124,7 +130,7 @@ def test_bad_commands_never_reach_the_valves(tmp_path: Path, launch: Callable[..
     from sava_ros.nodes.runtime import joint_state, qos_profile
 
     bag = tmp_path / "bag"
-    graph = launch(plant_specs(bag, 2.0))
+    graph = launch(plant_specs(bag, 2.0, 1))
     node = rclpy.create_node("bad_commands", context=rclpy_context)
     pub = node.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
     lim = hyd.area_limits(PlantParams())

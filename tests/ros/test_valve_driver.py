@@ -35,9 +35,10 @@ def drive(context: object, *, command: np.ndarray, seconds: float, then_silent: 
     states: list[tuple[float, list[float]]] = []
     diags: list = []
 
-    def on_state(m: JointState) -> None:
-        states.append((time.monotonic(), [m.position[m.name.index("valve_seat")],
-                                          m.position[m.name.index("valve_suspension")]]))
+    def on_state(m: JointState) -> None:  # by the driver's stamp (host time), not by when we got to it
+        stamp = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+        states.append((stamp, [m.position[m.name.index("valve_seat")],
+                               m.position[m.name.index("valve_suspension")]]))
 
     node.create_subscription(JointState, STATE.name, on_state, qos_profile(STATE.qos))
     node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, lambda m: diags.append(m.status[0]),
@@ -56,12 +57,13 @@ def drive(context: object, *, command: np.ndarray, seconds: float, then_silent: 
             pub.publish(joint_state(c.names, c.position, stamp_ns=c.stamp_ns))
             exe.spin_once(timeout_sec=0.005)
         silent_from = time.monotonic()
+        last_sent = node.get_clock().now().nanoseconds * 1e-9  # host time of the last command
         while time.monotonic() < silent_from + then_silent:
             exe.spin_once(timeout_sec=0.01)
     finally:
         exe.shutdown()
         node.destroy_node()
-    return [(t - silent_from, a) for t, a in states], diags
+    return [(t - last_sent, a) for t, a in states], diags
 
 
 def check_failsafe(states: list, command: np.ndarray) -> None:

@@ -31,7 +31,7 @@ def test_lockstep_sequence_equals_offline_simulation(model: str) -> None:
         loop.offer_road(loop.t_ns, road.sample(t))
         msg = loop.state_message()
         states.append(unpack_state(loop.layout, msg))
-        ctrl.offer_state(unpack_state(loop.layout, msg), msg.stamp_ns, t)
+        ctrl.offer_state(unpack_state(loop.layout, msg), msg.stamp_ns)
         areas, stamp = ctrl.command(t)
         assert loop.offer_command(pack_command(areas, stamp), t)
         assert loop.ready()
@@ -64,7 +64,7 @@ def test_controller_stops_commanding_on_a_stale_state() -> None:
     c = ControllerLoop(make_controller("lyapunov", p), PlantLoop(p, mode="realtime", duration=1,
                                                                command_timeout=0.01).layout, max_state_age=0.005)
     assert c.command(0.0) is None
-    c.offer_state(np.zeros(10), 0, 0.0)
+    c.offer_state(np.zeros(10), 0)
     assert c.command(0.004) is not None
     assert c.command(0.0051) is None and c.stale_skips == 1
 
@@ -101,8 +101,19 @@ def test_controller_refuses_a_state_with_nan() -> None:
                                                                command_timeout=0.01).layout, max_state_age=1.0)
     x = np.zeros(10)
     x[1] = np.nan  # a rig without a sprung-mass position sensor
-    c.offer_state(x, 0, 0.0)
+    c.offer_state(x, 0)
     assert c.command(0.0) is None and c.rejected_states == 1 and c.commands == 0
     passive = ControllerLoop(make_controller("passive", p), c.layout, max_state_age=1.0)
-    passive.offer_state(x, 0, 0.0)
+    passive.offer_state(x, 0)
     assert passive.command(0.0) is not None  # the fixed valves need no state
+
+
+def test_a_state_that_waited_in_a_queue_is_stale() -> None:
+    """Staleness is judged by the state's stamp: a backlog of old states is not commanded on."""
+    p = PlantParams()
+    c = ControllerLoop(make_controller("lyapunov", p), PlantLoop(p, mode="realtime", duration=1,
+                                                               command_timeout=0.01).layout, max_state_age=0.005)
+    c.offer_state(np.zeros(10), ns_from_s(100.0))
+    assert c.command(100.1) is None and c.stale_skips == 1  # received now, stamped 100 ms ago
+    c.offer_state(np.zeros(10), ns_from_s(100.098))
+    assert c.command(100.1) is not None

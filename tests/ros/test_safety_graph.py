@@ -89,7 +89,7 @@ def wait_for_states(context: object, n: int, timeout: float = 60.0) -> None:
 def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
         tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
     bag = tmp_path / "bag"
-    graph = launch(plant_specs(bag, 10.0, 2))
+    graph = launch(plant_specs(bag, 14.0, 2))
     ctrl = launch([controller_spec()])
     wait_for_states(rclpy_context, 50)  # the graph runs
     time.sleep(1.5)  # under control for a while
@@ -115,7 +115,7 @@ def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
     time_to_failsafe = first_failsafe - t_last
     print(f"time to fail-safe after the last command was sent: {1e3 * time_to_failsafe:.1f} ms "
           f"(timeout {1e3 * TIMEOUT_S:g} ms)")
-    assert time_to_failsafe <= TIMEOUT_S + FAILSAFE_SLACK_S
+    assert 0.0 < time_to_failsafe <= TIMEOUT_S + FAILSAFE_SLACK_S
     settled = after & (t > t_last + TIMEOUT_S + FAILSAFE_SLACK_S)
     assert np.all(at_failsafe[settled])  # stays fail-safe while no controller runs
     resumed = t > t_back + 0.2

@@ -90,15 +90,16 @@ class RecorderNode(Node):
                 self._record(name, types[0], QosSpec())
 
     def destroy_node(self) -> None:
-        if self.write_failed is not None:
-            # The disk refused a write: finishing the file would only fail again (or append a summary
-            # after a torn chunk). It stays unfinished, readable up to its last whole chunk, for repair.
-            super().destroy_node()
-            return
         try:
-            self.writer.close()
+            # After a refused disk write, finishing the file would only fail again (or append a summary
+            # behind a torn chunk): it stays unfinished, readable up to its last whole chunk, for repair.
+            if self.write_failed is None:
+                self.writer.close()
+                self._log_closed()
         finally:
             super().destroy_node()
+
+    def _log_closed(self) -> None:
         recorded = {k: v for k, v in self.counts.items() if v >= 0}
         line = (f"bag {self.cfg.path} closed: {sum(recorded.values())} messages "
                 + ", ".join(f"{k}={v}" for k, v in sorted(recorded.items())))

@@ -23,6 +23,13 @@ pytestmark = pytest.mark.ros
 WARMUP_S = 10.0
 #: Generous leak bound on the peak growth [MiB/min]: a leak of one message per period (~200 B at 1 kHz) is ~11 MiB/min.
 RSS_GROWTH_LIMIT_MIB_MIN = 5.0
+#: The recorder's bound on a run shorter than SHORT_RUN_S [MiB/min]: its DDS reader histories
+#: (RECORDER_DEPTH = 10 000 samples per topic, ~3 MiB for a 1 kHz topic) grow to the largest backlog
+#: seen so far, which a loaded machine still raises in the first half minute (measured 2.5-5.5 MiB/min
+#: over the 20 s run's 10 s window); the 10-minute soak holds it to RSS_GROWTH_LIMIT_MIB_MIN (measured
+#: 0.1-0.4 MiB/min).
+RECORDER_SHORT_RUN_LIMIT_MIB_MIN = 15.0
+SHORT_RUN_S = 60.0
 #: The recorder is stopped this long after the plant ended [s], so that the controller's last
 #: /diagnostics (1 s period), which holds its final command count, is in the bag.
 TAIL_S = 2.5
@@ -76,7 +83,9 @@ def soak(tmp_path: Path, launch: Callable[..., Launcher], duration: float) -> No
     assert counts["/sava/valve_cmd"] == commands, "the bag lost /sava/valve_cmd messages"
     assert 0.0 <= float(summary["deadline_miss_rate"]) < 1.0
     for name, slope in growth.items():
-        assert slope < RSS_GROWTH_LIMIT_MIB_MIN, f"{name}: RSS grows {slope:.2f} MiB/min after warm-up"
+        short = name == "recorder" and duration < SHORT_RUN_S
+        limit = RECORDER_SHORT_RUN_LIMIT_MIB_MIN if short else RSS_GROWTH_LIMIT_MIB_MIN
+        assert slope < limit, f"{name}: RSS grows {slope:.2f} MiB/min after warm-up (limit {limit:g})"
 
 
 def test_soak_20s(tmp_path: Path, launch: Callable[..., Launcher]) -> None:

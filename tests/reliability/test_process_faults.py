@@ -51,8 +51,8 @@ DEAD_S = 4.0
 #: Wall time after which a node is known to have been noticed as gone [s]: one diagnostics period plus
 #: scheduling slack on a loaded 2-core machine.
 NOTICE_S = 1.5
-#: After the plant dies the controller still answers the states already in its queue [s]: its staleness
-#: check uses the receive time, and on a loaded machine the queue holds up to ~0.5 s (latency p99).
+#: After the plant dies the controller may still answer the state it already holds or has queued [s]
+#: (measured 27 ms when it judged staleness by receive time and had a 100-deep queue; both changed since).
 BACKLOG_S = 1.0
 #: A long plant run that the test ends itself [s].
 LONG_RUN_S = 120.0

@@ -24,7 +24,7 @@ WARMUP_S = 10.0
 #: Generous leak bound on the peak growth [MiB/min]: a leak of one message per period (~200 B at 1 kHz) is ~11 MiB/min.
 RSS_GROWTH_LIMIT_MIB_MIN = 5.0
 #: The recorder's bound on a run shorter than SHORT_RUN_S [MiB/min]: its DDS reader histories
-#: (RECORDER_DEPTH = 10 000 samples per topic, ~3 MiB for a 1 kHz topic) grow to the largest backlog
+#: (RECORDER_DEPTH = 10 000 samples per topic, ~3 MiB for a 1 kHz topic) most likely grow to the largest backlog
 #: seen so far, which a loaded machine still raises in the first half minute (measured 2.5-5.5 MiB/min
 #: over the 20 s run's 10 s window); the 10-minute soak holds it to RSS_GROWTH_LIMIT_MIB_MIN (measured
 #: 0.1-0.4 MiB/min).

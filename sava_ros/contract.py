@@ -63,13 +63,14 @@ class Topic:
     description: str
 
 
-#: Lockstep must not lose a message: reliable with a deep queue on the control loop topics.
-CONTROL_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=100)
+#: Lockstep must not lose a message: reliable with a deep writer history on the control loop topics, so a
+#: subscriber (the recorder) that falls up to a second behind at 1 kHz still gets every sample.
+CONTROL_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=1000)
 #: Diagnostics are periodic summaries; losing one is harmless.
 DIAG_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=10)
 #: /clock, one tick per period in lockstep: reliable (compatible with rclpy's time-source subscription) and as
 #: deep as the control topics so that a recorder lagging for a moment loses nothing.
-CLOCK_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=100)
+CLOCK_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=1000)
 #: What the recorder subscribes with: a deep reader queue (history is not part of QoS compatibility), so a
 #: burst it cannot write at once waits in the queue instead of being overwritten.
 RECORDER_DEPTH = 100_000

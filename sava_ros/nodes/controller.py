@@ -47,6 +47,7 @@ class ControllerNode(Node):
         self.lockstep = self.cfg.mode is Mode.LOCKSTEP
         self._pending: JointState | None = None
         self._retry: Timer | None = None
+        self._matched = False  # the first command went out: no more waiting for subscribers
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub = self.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
@@ -94,13 +95,15 @@ class ControllerNode(Node):
         self._flush()
 
     def _flush(self) -> None:
-        """Publish the pending command once the publisher has min_subscribers (the recorder matched too)."""
+        """Publish the pending command; the first one waits until the publisher has min_subscribers (the
+        recorder matched too). Only the first: a subscriber that dies later must not stop control."""
         if self._pending is None:
             return
-        if self.pub.get_subscription_count() < self.cfg.min_subscribers:
+        if not self._matched and self.pub.get_subscription_count() < self.cfg.min_subscribers:
             if self._retry is None:
                 self._retry = self.create_timer(0.01, self._flush, clock=self._wall)
             return
+        self._matched = True
         if self._retry is not None:
             self.destroy_timer(self._retry)
             self._retry = None

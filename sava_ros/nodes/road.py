@@ -37,6 +37,7 @@ class RoadNode(Node):
         self._t0_ns: int | None = None
         self._next_k = self._k_now = 0  # lockstep: next period to publish, period of the last /clock
         self._retry: Timer | None = None
+        self._matched = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.cfg.mode is Mode.LOCKSTEP:
             self.create_subscription(ClockMsg, CLOCK.name, self._on_clock, qos_profile(CLOCK.qos))
@@ -49,10 +50,11 @@ class RoadNode(Node):
         self._publish_ahead()
 
     def _publish_ahead(self) -> None:
-        if self.pub.get_subscription_count() < self.cfg.min_subscribers:
+        if not self._matched and self.pub.get_subscription_count() < self.cfg.min_subscribers:
             if self._retry is None:  # a subscriber (the recorder) is still being matched: try again shortly
                 self._retry = self.create_timer(0.01, self._publish_ahead, clock=self._wall)
             return
+        self._matched = True  # only the first burst waits: a subscriber that dies later must not stop the road
         if self._retry is not None:
             self.destroy_timer(self._retry)
             self._retry = None

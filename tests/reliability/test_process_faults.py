@@ -286,9 +286,6 @@ LEASE_S = 20.0
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known bug: ControllerNode._flush (sava_ros/nodes/controller.py) checks "
-                   "min_subscribers before every publish, so once DDS unmatches the dead recorder (~20 s) every "
-                   "command is held; strict: this flips to a failure when it is fixed, then drop the mark")
 def test_recorder_dead_past_the_dds_lease_does_not_stop_control(
         tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
     """The controller holds its first command until min_subscribers (plant + recorder) are matched; that

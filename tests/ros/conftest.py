@@ -1,63 +1,22 @@
 """Fixtures of the ROS tests: every test gets its own DDS domain, and none may touch domain 0.
 
-The autouse ``ros_domain`` fixture leases a private domain (``sava_ros.graph.domain``) and puts its
-environment into ``os.environ`` for the test's lifetime, so both rclpy in this process and every child
-process inherit it. Processes a test starts go through ``launch`` (stopped at teardown) or
-``ros_support.run_helper`` (killed by its timeout).
+The fixtures are shared with tests/reliability (tests/ros_fixtures.py); here the private domain is
+autouse, so even a test that starts no process by hand runs in its own domain. Processes a test starts go
+through ``launch`` (stopped at teardown) or ``ros_support.run_helper`` (killed by its timeout).
 """
 
 from __future__ import annotations
 
-import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator
 
 import pytest
 
-from sava_ros.graph.domain import DomainLease, allocate_domain
-from sava_ros.graph.launcher import Launcher, NodeSpec
+from sava_ros.graph.domain import DomainLease
+from tests.ros_fixtures import launch, rclpy_context, ros_domain
+
+__all__ = ["launch", "rclpy_context", "ros_domain"]
 
 
 @pytest.fixture(autouse=True)
-def ros_domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[DomainLease]:
-    """A private domain for this test; the guard fails the test if anything left it on domain 0."""
-    with allocate_domain() as lease:
-        for key, value in lease.env().items():
-            if os.environ.get(key) != value:
-                monkeypatch.setenv(key, value)
-        for key in set(os.environ) - set(lease.env()):
-            monkeypatch.delenv(key)
-        assert os.environ["ROS_DOMAIN_ID"] not in ("", "0")
-        yield lease
-        assert os.environ.get("ROS_DOMAIN_ID") == str(lease.domain_id), "a test changed its ROS domain"
-
-
-@pytest.fixture
-def launch() -> Iterator[Callable[..., Launcher]]:
-    """``launch(specs, env=...)`` starts a Launcher that is stopped at the end of the test."""
-    started: list[Launcher] = []
-
-    def start(specs: Sequence[NodeSpec], env: dict[str, str] | None = None) -> Launcher:
-        graph = Launcher(specs, env=env or dict(os.environ), sink=lambda line: None, sigint_timeout=5.0)
-        started.append(graph)
-        graph.start()
-        return graph
-
-    try:
-        yield start
-    finally:
-        for graph in started:
-            graph.stop()
-
-
-@pytest.fixture
-def rclpy_context(ros_domain: DomainLease) -> Iterator[object]:
-    """An rclpy context of this process in the test's domain, shut down at teardown."""
-    import rclpy
-    from rclpy.context import Context
-
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=ros_domain.domain_id)
-    try:
-        yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
+def _private_domain(ros_domain: DomainLease) -> Iterator[DomainLease]:
+    yield ros_domain

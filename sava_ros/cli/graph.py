@@ -46,13 +46,10 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
     mode = Mode(args.mode)
     return GraphConfig(
         params=params,
-        plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=args.command_timeout,
-                             min_state_subscribers=2 if recorder else 1),
-        controller=ControllerRunConfig(mode=mode, controller=args.controller, case=args.case,
-                                       min_subscribers=2 if recorder else 1),
+        plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=args.command_timeout),
+        controller=ControllerRunConfig(mode=mode, controller=args.controller, case=args.case),
         road=RoadRunConfig(mode=mode, road=args.road, speed_kmh=args.speed_kmh, duration=args.duration,
-                           seed=args.seed, rate_hz=params.integration.control_rate_hz,
-                           min_subscribers=2 if recorder else 1),
+                           seed=args.seed, rate_hz=params.integration.control_rate_hz),
         recorder=recorder)
 
 

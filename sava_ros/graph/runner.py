@@ -9,6 +9,7 @@ closes its bag) and returns the plant's summary. ``--single-process`` runs the s
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import tempfile
@@ -68,7 +69,12 @@ def params_document(cfg: GraphConfig) -> dict[str, Any]:
     """The ``--params-file`` content: physical parameters for every node, run options per node."""
     lockstep = cfg.mode is Mode.LOCKSTEP
     doc: dict[str, Any] = {"/**": {"ros__parameters": {**_flat(cfg.params)}}}
-    sections: dict[str, Any] = {"plant": cfg.plant, "controller": cfg.controller, "road": cfg.road}
+    plant, controller, road = cfg.plant, cfg.controller, cfg.road
+    if cfg.recorder is not None:  # nothing starts before the recorder listens too, so the bag misses nothing
+        plant = dataclasses.replace(plant, min_state_subscribers=max(plant.min_state_subscribers, 2))
+        controller = dataclasses.replace(controller, min_subscribers=max(controller.min_subscribers, 2))
+        road = dataclasses.replace(road, min_subscribers=max(road.min_subscribers, 2))
+    sections: dict[str, Any] = {"plant": plant, "controller": controller, "road": road}
     if cfg.recorder is not None:
         sections["recorder"] = cfg.recorder
     for key, run in sections.items():

@@ -20,29 +20,20 @@ from sava_ros.analysis.experiments import BASELINE, ExperimentConfig, Experiment
 from sava_ros.analysis.metrics import (
     Comfort,
     Offset,
-    TableResult,
-    Transfer,
     comfort,
     command_excess,
-    compute_table,
     stroke_offset,
     switching_rate,
     time_metric,
-    transfer,
     tyre_force_rms,
-    velocity_psd,
 )
-from sava_ros.analysis.paper import TABLES, Kind, Road
+from sava_ros.analysis.paper import Road
 from sava_ros.analysis.recorded import RecordedRun
 from sava_ros.analysis.reproduction import (
     SEAT_COLUMN,
-    TYRE_FORCE,
-    ComfortRow,
-    ControllerRow,
     Reproduction,
-    comfort_rows,
-    controller_rows,
     second_half,
+    summarise_groups,
 )
 from sava_ros.analysis.spectra import PeakRms
 from sava_ros.control.base import Case
@@ -125,43 +116,6 @@ def run_metrics(run: RecordedRun, config: ExperimentConfig, *, road: Road | None
         offset=stroke_offset(view, second_half(view)))
 
 
-def _group_reproduction(config: ExperimentConfig, res: ExperimentResults, controller: str) -> Reproduction:
-    """What ``reproduction.summarise`` computes, for the (model, road) groups present (no sensitivity)."""
-    tables: dict[int, TableResult] = {}
-    transfers: dict[tuple[ModelKind, str], dict[Case, Transfer]] = {}
-    swell: dict[ModelKind, dict[Case, SimResult]] = {}
-    psd = (np.zeros(0), np.zeros(0))
-    comfort_all: list[ComfortRow] = []
-    controllers_all: list[ControllerRow] = []
-    for model in res.models:
-        for road in res.roads:
-            keys = [k for k in res.runs if k.model is model and k.road is road]
-            if not keys:
-                continue
-            group = ExperimentResults(config, {k: res.runs[k] for k in keys})
-            cases = group.cases(model, road, controller)
-            for spec in TABLES:
-                if spec.model is model and spec.road is road:
-                    tables[spec.number] = compute_table(spec, cases, config.metrics)
-            if road is Road.SWELL:
-                swell[model] = cases
-            else:
-                columns = [s.column for s in TABLES if s.model is model and s.kind is Kind.TRANSFER]
-                if model is ModelKind.LUMPED:
-                    columns.append(TYRE_FORCE)
-                    psd = velocity_psd(cases[Case.PASSIVE], resolution_hz=config.metrics.resolution_hz)
-                for column in columns:
-                    transfers[(model, column)] = {c: transfer(r, column, resolution_hz=config.metrics.resolution_hz)
-                                                  for c, r in cases.items()}
-            comfort_all += comfort_rows(group)
-            controllers_all += controller_rows(group)
-    rattle = tuple((k, r.stroke_usage()) for k, r in res.runs.items() if max(r.stroke_usage()) > 1.0)
-    return Reproduction(config=config, tables=dict(sorted(tables.items())), transfers=transfers, road_psd=psd,
-                        swell_runs=swell, comfort=tuple(comfort_all), controllers=tuple(controllers_all),
-                        rattle=rattle, max_command_excess=max(command_excess(r) for r in res.runs.values()),
-                        sensitivity=(), differences=())
-
-
 def analyze(runs: Sequence[RecordedRun], *, config: ExperimentConfig | None = None,
             cases: Sequence[Case] | None = None, road: Road | None = None,
             controller: str = "lyapunov") -> Analysis:
@@ -191,5 +145,5 @@ def analyze(runs: Sequence[RecordedRun], *, config: ExperimentConfig | None = No
     rep = None
     if complete:
         res = ExperimentResults(config, {k: m.view for k, m in keyed.items() if (k.model, k.road) in complete})
-        rep = _group_reproduction(config, res, controller)
+        rep = summarise_groups(res, controller)
     return Analysis(config=config, runs=tuple(metrics), reproduction=rep, incomplete=incomplete)

@@ -12,8 +12,11 @@ the table, figure and report writers take.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from sava_ros.analysis.experiments import (
     CONTROLLED_CASES,
@@ -204,29 +207,48 @@ def differences(tables: dict[int, TableResult], sensitivity: Sequence[Sensitivit
     return tuple(out)
 
 
+def summarise_groups(res: ExperimentResults, controller: str = PAPER_CONTROLLER) -> Reproduction:
+    """The report's numbers for every (model, road) group present in ``res`` (the full grid of
+    ``sava reproduce``, or the recorded groups of ``sava analyze``), without the sensitivity study."""
+    cfg = res.config
+    tables: dict[int, TableResult] = {}
+    transfers: dict[tuple[ModelKind, str], dict[Case, Transfer]] = {}
+    swell: dict[ModelKind, dict[Case, SimResult]] = {}
+    psd = (np.zeros(0), np.zeros(0))
+    comfort_all: list[ComfortRow] = []
+    controllers_all: list[ControllerRow] = []
+    for model in res.models:
+        for road in res.roads:
+            keys = [k for k in res.runs if k.model is model and k.road is road]
+            if not keys:
+                continue
+            group = ExperimentResults(cfg, {k: res.runs[k] for k in keys})
+            cases = group.cases(model, road, controller)
+            for spec in TABLES:
+                if spec.model is model and spec.road is road:
+                    tables[spec.number] = compute_table(spec, cases, cfg.metrics)
+            if road is Road.SWELL:
+                swell[model] = cases
+            else:
+                columns = [s.column for s in TABLES if s.model is model and s.kind is Kind.TRANSFER]
+                if model is ModelKind.LUMPED:
+                    columns.append(TYRE_FORCE)
+                    psd = velocity_psd(cases[Case.PASSIVE], resolution_hz=cfg.metrics.resolution_hz)
+                for column in columns:
+                    transfers[(model, column)] = {c: transfer(r, column, resolution_hz=cfg.metrics.resolution_hz)
+                                                  for c, r in cases.items()}
+            comfort_all += comfort_rows(group)
+            controllers_all += controller_rows(group)
+    rattle = tuple((k, r.stroke_usage()) for k, r in res.runs.items() if max(r.stroke_usage()) > 1.0)
+    return Reproduction(config=cfg, tables=dict(sorted(tables.items())), transfers=transfers, road_psd=psd,
+                        swell_runs=swell, comfort=tuple(comfort_all), controllers=tuple(controllers_all),
+                        rattle=rattle, max_command_excess=max(command_excess(r) for r in res.runs.values()),
+                        sensitivity=(), differences=())
+
+
 def summarise(res: ExperimentResults, sensitivity: Sequence[SensitivityResult] = ()) -> Reproduction:
     """All the report's numbers from the grid (both models, both roads) and the sensitivity runs."""
-    cfg = res.config
-    tables = {spec.number: compute_table(spec, res.cases(spec.model, spec.road), cfg.metrics) for spec in TABLES}
-    outputs = [(spec.model, spec.column) for spec in TABLES if spec.kind is Kind.TRANSFER]
-    transfers: dict[tuple[ModelKind, str], dict[Case, Transfer]] = {}
-    for model, column in [*outputs, (ModelKind.LUMPED, TYRE_FORCE)]:
-        runs = res.cases(model, Road.WHITE_NOISE)
-        transfers[(model, column)] = {c: transfer(runs[c], column, resolution_hz=cfg.metrics.resolution_hz)
-                                      for c in Case}
-    noise = res.cases(ModelKind.LUMPED, Road.WHITE_NOISE)
-    rattle = tuple((k, r.stroke_usage()) for k, r in res.runs.items() if max(r.stroke_usage()) > 1.0)
-    return Reproduction(
-        config=cfg,
-        tables=tables,
-        transfers=transfers,
-        road_psd=velocity_psd(noise[Case.PASSIVE], resolution_hz=cfg.metrics.resolution_hz),
-        swell_runs={m: res.cases(m, Road.SWELL) for m in res.models},
-        comfort=comfort_rows(res),
-        controllers=controller_rows(res),
-        rattle=rattle,
-        max_command_excess=max(command_excess(r) for r in res.runs.values()),
-        sensitivity=tuple(sensitivity),
-        differences=differences(tables, sensitivity, res),
-    )
+    base = summarise_groups(res)
+    return dataclasses.replace(base, sensitivity=tuple(sensitivity),
+                               differences=differences(base.tables, sensitivity, res))
 

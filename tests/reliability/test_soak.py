@@ -1,7 +1,7 @@
 """Soak: the realtime graph at 1 kHz with recording, left running. Nothing is lost in the bag, no node's
 resident memory grows, and the deadline-miss rate is reported.
 
-20 s in the default suite, 10 minutes under ``-m slow``. Run with ``-s`` to see the figures.
+1 minute in the default suite, 10 minutes under ``-m slow``. Run with ``-s`` to see the figures.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ pytestmark = pytest.mark.ros
 WARMUP_S = 10.0
 #: Generous leak bound on the peak growth [MiB/min]: a leak of one message per period (~200 B at 1 kHz) is ~11 MiB/min.
 RSS_GROWTH_LIMIT_MIB_MIN = 5.0
-#: The recorder's bound on a run shorter than SHORT_RUN_S [MiB/min]: its DDS reader histories
-#: (RECORDER_DEPTH = 10 000 samples per topic, ~3 MiB for a 1 kHz topic) most likely grow to the largest backlog
+#: The recorder's bound on a run of at most SHORT_RUN_S [MiB/min]: its DDS reader histories
+#: (RECORDER_DEPTH samples per topic, ~300 B each) most likely grow to the largest backlog
 #: seen so far, which a loaded machine still raises in the first half minute (measured 2.5-5.5 MiB/min
 #: over the 20 s run's 10 s window); the 10-minute soak holds it to RSS_GROWTH_LIMIT_MIB_MIN (measured
 #: 0.1-0.4 MiB/min).
@@ -83,13 +83,13 @@ def soak(tmp_path: Path, launch: Callable[..., Launcher], duration: float) -> No
     assert counts["/sava/valve_cmd"] == commands, "the bag lost /sava/valve_cmd messages"
     assert 0.0 <= float(summary["deadline_miss_rate"]) < 1.0
     for name, slope in growth.items():
-        short = name == "recorder" and duration < SHORT_RUN_S
+        short = name == "recorder" and duration <= SHORT_RUN_S
         limit = RECORDER_SHORT_RUN_LIMIT_MIB_MIN if short else RSS_GROWTH_LIMIT_MIB_MIN
         assert slope < limit, f"{name}: RSS grows {slope:.2f} MiB/min after warm-up (limit {limit:g})"
 
 
-def test_soak_20s(tmp_path: Path, launch: Callable[..., Launcher]) -> None:
-    soak(tmp_path, launch, 20.0)
+def test_soak_1min(tmp_path: Path, launch: Callable[..., Launcher]) -> None:
+    soak(tmp_path, launch, 60.0)
 
 
 @pytest.mark.slow

@@ -303,6 +303,8 @@ def test_recorder_dead_past_the_dds_lease_does_not_stop_control(
         nodes[name].check()
     print("\nrecorder dead: (s since kill, share of states at fail-safe, states) " +
           ", ".join(f"({t:.0f}, {f:.0%}, {n})" for t, f, n in shares))
-    late = [f for t, f, _ in shares if t > LEASE_S + 4.0]
+    # A window with no state at all is no evidence either way (seen: ~4 s without delivery here around the
+    # lease expiry, then states again); control must be on in every window that has states after it.
+    late = [f for t, f, n in shares if t > LEASE_S + 4.0 and n > 0]
     assert late and max(late) < CONTROL_GOES_ON_MAX_FAILSAFE, \
         "control stopped once DDS unmatched the dead recorder (the controller waits for min_subscribers)"

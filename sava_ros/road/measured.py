@@ -94,7 +94,17 @@ class CsvRoad(GriddedRoad):
         t = (dist - dist[0]) / self.speed
         x = height - height[0] if self.relative else height
         # Segment k (t_k <= t < t_k+1) has the constant velocity slope_k * speed; 0 after the last point.
-        v = np.append(np.diff(x) / np.diff(t), 0.0)
+        dt = np.diff(t)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            v = np.append(np.diff(x) / dt, 0.0)
+        bad = np.flatnonzero(~(dt > 0) | ~np.isfinite(v[:-1]))
+        if bad.size:  # distinct distances can still meet in float time, or give an overflowing slope
+            k = int(bad[0])
+            raise RoadError(
+                f"{self.path}: the points at {float(dist[k])!r} m and {float(dist[k + 1])!r} m give no finite "
+                f"road velocity at {self.speed:g} m/s (too close together or too steep); check the units "
+                "(metres) or resample the profile"
+            )
         object.__setattr__(self, "_t", t)
         object.__setattr__(self, "_x", x)
         object.__setattr__(self, "_v", v)

@@ -254,6 +254,8 @@ def csv_property(tmp_path: Path, text: str, raw: bool, junk: bytes) -> None:
     for t in (0.0, 0.5 * road.end_time, road.end_time):
         x, v = road.sample(t)
         assert math.isfinite(x) and math.isfinite(v), (t, x, v)
+    knots = (dist - dist[0]) / road.speed  # every segment of the profile, not only three instants
+    assert np.all(np.isfinite(road.velocity(knots))) and np.all(np.isfinite(road.displacement(knots)))
 
 
 def test_csv_road_loader_gives_a_profile_or_a_road_error_with_its_line(tmp_path: Path) -> None:

@@ -102,3 +102,16 @@ def test_too_few_rows_and_missing_file(tmp_path: Path) -> None:
         read_profile_csv(tmp_path / "missing.csv")
     assert isinstance(info.value.__cause__, OSError)
     assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize(
+    ("body", "points"),
+    [
+        ("0,0\n5e-324,1\n", "0.0 m and 5e-324 m"),  # distinct distances, one instant of float time
+        ("0,0\n1,1e308\n2,-1e308\n", "0.0 m and 1.0 m"),  # a slope that overflows to an infinite velocity
+    ],
+)
+def test_profile_without_a_finite_velocity_is_refused(tmp_path: Path, body: str, points: str) -> None:
+    with pytest.raises(RoadError, match="no finite road velocity") as info:
+        CsvRoad(path=str(_write(tmp_path, body)))
+    assert points in str(info.value)

@@ -22,6 +22,7 @@ Times: bag and message times are integer nanoseconds, core times float seconds; 
 from __future__ import annotations
 
 import dataclasses
+import signal
 from dataclasses import dataclass
 from typing import Literal
 
@@ -118,6 +119,10 @@ TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}
 ROAD_ENTRY = "road"
 #: metadata.yaml custom_data key under which the graph runner stores the run's description (JSON).
 RUN_INFO_KEY = "sava_run"
+
+#: Process contract between the launcher and a node: on this signal a sava node writes every thread's
+#: Python stack to its log (the launcher sends it, before SIGKILL, to a node that ignored SIGINT/SIGTERM).
+STACK_DUMP_SIGNAL = signal.SIGUSR1
 
 # --- /sava/state, /sava/road and /sava/valve_cmd entry layouts (pure: arrays in, arrays out) -------------
 

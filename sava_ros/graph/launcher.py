@@ -2,8 +2,9 @@
 
 Each node runs in its own process group (``start_new_session``), so a stop signal reaches the node and
 anything it spawned, and a Ctrl-C in the terminal reaches only the launcher, which then stops the nodes
-in order: SIGINT (rclpy's clean shutdown) -> SIGTERM -> SIGKILL, each after a timeout. A node that exits
-while the run is still going is an error naming the node, its exit code and its last log lines.
+in order: SIGINT (rclpy's clean shutdown) -> SIGTERM -> SIGKILL, each after a timeout; a node still
+running before SIGKILL is first sent ``STACK_DUMP_SIGNAL``, so its log tail shows where it hung. A node
+that exits while the run is still going is an error naming the node, its exit code and its last log lines.
 
 Use as a context manager so the nodes are stopped however the block ends::
 
@@ -30,10 +31,14 @@ from typing import Any, TextIO
 
 import yaml
 
+from sava_ros.contract import STACK_DUMP_SIGNAL
 from sava_ros.errors import GraphError
 
 #: How often wait() looks at the children [s]: short enough that an early death is reported at once.
 POLL_INTERVAL_S = 0.05
+
+#: Time a hung node gets to write its stacks (on STACK_DUMP_SIGNAL) before SIGKILL [s].
+STACK_DUMP_WAIT_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -127,7 +132,7 @@ class Launcher:
         *,
         env: Mapping[str, str],
         sink: Callable[[str], None] | TextIO | None = None,
-        tail: int = 20,
+        tail: int = 60,
         cwd: str | os.PathLike[str] | None = None,
         sigint_timeout: float = 5.0,
         sigterm_timeout: float = 3.0,
@@ -148,6 +153,8 @@ class Launcher:
         self.cwd = Path(cwd) if cwd is not None else None
         self.timeouts = (sigint_timeout, sigterm_timeout)
         self._children: dict[str, _Child] = {}
+        #: Nodes that ignored SIGINT and SIGTERM and were killed by stop(); their tail holds their stacks.
+        self.killed: set[str] = set()
         self._old_sigterm: Any = None
 
     # -- lifecycle -------------------------------------------------------------------------------
@@ -223,6 +230,8 @@ class Launcher:
         ):
             if not alive:
                 break
+            if sig is signal.SIGKILL:
+                self._dump_stacks(alive)
             for child in alive:
                 child.signal_group(sig)
             deadline = None if timeout is None else time.monotonic() + timeout
@@ -237,6 +246,18 @@ class Launcher:
             if child.proc.stdout is not None:
                 child.proc.stdout.close()
         return self.returncodes
+
+    def _dump_stacks(self, hung: Sequence[_Child]) -> None:
+        """Ask nodes that ignored SIGINT and SIGTERM for their stacks, so their log tail says where they hung."""
+        for child in hung:
+            self.killed.add(child.spec.name)
+            if _catches(child.proc.pid, STACK_DUMP_SIGNAL):  # to anything else the signal would be fatal
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(child.proc.pid, STACK_DUMP_SIGNAL)  # the node itself, not its group
+        deadline = time.monotonic() + STACK_DUMP_WAIT_S
+        for child in hung:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                child.proc.wait(max(0.0, deadline - time.monotonic()))
 
     # -- inspection ------------------------------------------------------------------------------
     @property
@@ -268,6 +289,18 @@ class Launcher:
             if self._old_sigterm is not None:
                 signal.signal(signal.SIGTERM, self._old_sigterm)
                 self._old_sigterm = None
+
+
+def _catches(pid: int, sig: signal.Signals) -> bool:
+    """Whether process ``pid`` has a handler for ``sig`` (Linux: the SigCgt mask in /proc/PID/status)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    for line in status.splitlines():
+        if line.startswith("SigCgt:"):
+            return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+    return False
 
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:

@@ -132,6 +132,14 @@ def run_graph(cfg: GraphConfig, *, sink: Callable[[str], None] | None = None,
         codes = graph.returncodes
         bad = {k: v for k, v in codes.items() if v not in (0, -2)}  # -2: stopped by our SIGINT
         if bad:
-            raise GraphError(f"nodes ended with errors: {bad}")
+            raise GraphError("nodes ended with errors after the run:\n" + "\n".join(
+                _ending(name, rc, name in graph.killed, graph.tail(name)) for name, rc in bad.items()))
     summary["domain_id"] = lease.domain_id
     return summary
+
+
+def _ending(name: str, rc: int, killed: bool, tail: list[str]) -> str:
+    """How one node ended badly, with its last log lines (for a killed node: its stacks)."""
+    how = ("ignored SIGINT and SIGTERM and was killed" if killed else f"exited with code {rc}")
+    last = "\n    ".join(tail[-40:]) or "(no output)"
+    return f"  node '{name}' {how}; last lines:\n    {last}"

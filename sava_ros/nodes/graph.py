@@ -18,6 +18,7 @@ from sava_ros.nodes.controller import ControllerNode
 from sava_ros.nodes.plant import PlantNode
 from sava_ros.nodes.recorder import RecorderNode
 from sava_ros.nodes.road import RoadNode
+from sava_ros.nodes.runtime import enable_stack_dumps, teardown
 
 CLASSES: dict[str, type[Node]] = {"road": RoadNode, "controller": ControllerNode, "plant": PlantNode,
                                   "recorder": RecorderNode}
@@ -26,6 +27,7 @@ CLASSES: dict[str, type[Node]] = {"road": RoadNode, "controller": ControllerNode
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     params_file, names = args[0], args[1:]
+    enable_stack_dumps()
     rclpy.init(args=["--ros-args", "--params-file", params_file])
     nodes: list[Node] = []
     code = 0
@@ -46,10 +48,14 @@ def main(argv: list[str] | None = None) -> int:
         plant = next((n for n in nodes if isinstance(n, PlantNode)), None)
         if plant is not None and plant.loop.done:
             print("summary " + json.dumps(plant.report()[2], sort_keys=True), flush=True)
-        exe.shutdown()
-        for node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
+        recorder = next((n for n in nodes if isinstance(n, RecorderNode)), None)
+        if recorder is not None:
+            try:
+                recorder.close_bag()  # before the teardown's deadline
+            except SavaError as err:  # e.g. no room for the summary: the bag stays readable for repair
+                print(f"[ERROR] [sava_graph]: {err}", file=sys.stderr, flush=True)
+                code = 2
+        teardown(exe, list(reversed(nodes)), code=code, name="sava_graph")
     return code
 
 

@@ -48,6 +48,7 @@ class RecorderNode(Node):
         self.counts: dict[str, int] = {}
         self.total = 0
         self.write_failed: BagWriteError | None = None
+        self._closed = False
         wanted = self.cfg.topics or tuple(t.name for t in ALL_TOPICS)
         for name in wanted:
             topic = TOPICS_BY_NAME.get(name)
@@ -89,13 +90,20 @@ class RecorderNode(Node):
             if self._discover_all or (self._regex and self._regex.search(name)):
                 self._record(name, types[0], QosSpec())
 
+    def close_bag(self) -> None:
+        """Finish the bag (summary, metadata.yaml) once; later calls do nothing."""
+        if self._closed:
+            return
+        self._closed = True
+        # After a refused disk write, finishing the file would only fail again (or append a summary
+        # behind a torn chunk): it stays unfinished, readable up to its last whole chunk, for repair.
+        if self.write_failed is None:
+            self.writer.close()
+            self._log_closed()
+
     def destroy_node(self) -> None:
         try:
-            # After a refused disk write, finishing the file would only fail again (or append a summary
-            # behind a torn chunk): it stays unfinished, readable up to its last whole chunk, for repair.
-            if self.write_failed is None:
-                self.writer.close()
-                self._log_closed()
+            self.close_bag()
         finally:
             super().destroy_node()
 
@@ -122,7 +130,9 @@ def main(args: list[str] | None = None) -> None:
     from rclpy.signals import SignalHandlerOptions
 
     from sava_ros.errors import SavaError
+    from sava_ros.nodes.runtime import enable_stack_dumps, teardown
 
+    enable_stack_dumps()
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -146,10 +156,10 @@ def main(args: list[str] | None = None) -> None:
     finally:
         if node is not None:
             try:
-                node.destroy_node()
+                node.close_bag()  # before the teardown's deadline: a big bag's summary takes its time
             except SavaError as err:  # closing the bag failed (e.g. no room for its summary)
                 code = _report(err, node)
-        rclpy.try_shutdown()
+        teardown(None, [node] if node is not None else [], code=code, name="sava_recorder")
     sys.exit(code)
 
 

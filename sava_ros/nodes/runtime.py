@@ -14,7 +14,10 @@ from __future__ import annotations
 import array
 import dataclasses
 import enum
+import faulthandler
+import os
 import sys
+import threading
 import types
 import typing
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -38,7 +41,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from sava_ros.contract import CLOCK, NS_PER_S, QosSpec
+from sava_ros.contract import CLOCK, NS_PER_S, STACK_DUMP_SIGNAL, QosSpec
 from sava_ros.errors import ParameterError, SavaError
 
 # --------------------------------------------------------------------------------------------- QoS
@@ -101,6 +104,7 @@ def run_node(
     Returns the process exit code: ``sys.exit(run_node(PlantNode, args))``.
     """
     log_name = name or getattr(factory, "__name__", "sava_node")
+    enable_stack_dumps()
     try:
         rclpy.init(args=args)
     except _rclpy.RCLError as err:
@@ -124,12 +128,59 @@ def run_node(
         logger.error(_error_line(err))
         code = EXIT_SAVA_ERROR
     finally:
-        if exe is not None:
-            exe.shutdown()
-        if node is not None:
+        teardown(exe, [node] if node is not None else [], code=code, name=log_name)
+    return code
+
+
+#: Seconds the rclpy/DDS teardown of a finished node may take (it normally takes milliseconds).
+TEARDOWN_TIMEOUT_S = 2.0
+
+
+def enable_stack_dumps() -> None:
+    """Dump all threads' stacks on :data:`STACK_DUMP_SIGNAL` (faulthandler: works while a C call holds
+    the GIL, which is exactly when a Python-level handler could not run)."""
+    faulthandler.register(STACK_DUMP_SIGNAL, file=sys.stderr, all_threads=True)
+
+
+def teardown(
+    executor: Executor | None,
+    nodes: Sequence[Node],
+    *,
+    code: int,
+    name: str,
+    timeout: float = TEARDOWN_TIMEOUT_S,
+) -> None:
+    """Shut down ``executor``, destroy ``nodes`` (in order) and rclpy, within ``timeout`` seconds.
+
+    Why the deadline: the DDS participant's destruction can hang when peers vanish at the same moment
+    (known in Fast DDS; seen here as a road node that ignored SIGINT and SIGTERM after a finished run).
+    Everything the node produced is delivered (and the recorder has closed its bag) before this runs,
+    so when the deadline passes the process logs one warning with the stacks and exits with ``code``
+    instead of waiting for the launcher's SIGKILL. If the hung call holds the GIL, the Python timer
+    cannot run; a faulthandler watchdog (no GIL needed) then exits with code 1 after 2 x ``timeout``.
+    """
+    timer = threading.Timer(timeout, _exit_without_teardown, args=(code, name, timeout))
+    timer.daemon = True
+    timer.start()
+    faulthandler.dump_traceback_later(2 * timeout, exit=True, file=sys.stderr)
+    try:
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-    return code
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+        timer.cancel()
+
+
+def _exit_without_teardown(code: int, name: str, timeout: float) -> None:
+    print(f"[WARN] [{name}]: ROS teardown did not finish within {timeout:g} s; exiting without it "
+          f"(code {code}); the stacks follow", file=sys.stderr, flush=True)
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 # ------------------------------------------------------------------------------------- parameters

@@ -110,6 +110,35 @@ def test_stop_escalates_to_sigkill_and_leaves_no_grandchild() -> None:
     assert not any(alive(pid) for pid in graph.pids.values())
 
 
+HUNG = py(
+    """
+    import faulthandler, signal, time
+    from sava_ros.contract import STACK_DUMP_SIGNAL
+    faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    def stuck_in_teardown():
+        while True: time.sleep(0.1)
+    print('up', flush=True)
+    stuck_in_teardown()
+    """
+)
+
+
+def test_a_node_that_ignores_sigint_and_sigterm_leaves_its_stack_before_sigkill() -> None:
+    specs = [NodeSpec("hung", HUNG), NodeSpec("steady", SLEEPER)]
+    graph = Launcher(specs, env=dict(os.environ), sink=lambda s: None, sigint_timeout=0.3, sigterm_timeout=0.3)
+    try:
+        graph.start()
+        assert wait_until(lambda: graph.tail("hung") == ["up"] and graph.tail("steady") == ["up"])
+    finally:
+        codes = graph.stop()
+    assert codes == {"hung": -signal.SIGKILL, "steady": -signal.SIGINT}
+    assert graph.killed == {"hung"}  # the one that needed SIGKILL, not the one SIGINT stopped
+    tail = "\n".join(graph.tail("hung"))
+    assert "Current thread" in tail and "stuck_in_teardown" in tail  # where it hung, from faulthandler
+
+
 CTRL_C_SCRIPT = """
 import os, sys
 from sava_ros.graph.launcher import Launcher, NodeSpec

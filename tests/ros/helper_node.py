@@ -6,10 +6,13 @@ contract topics) without depending on the physics core.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import enum
+import functools
 import json
 import sys
+import time
 from dataclasses import dataclass, field
 
 import rclpy
@@ -101,7 +104,24 @@ class FailingNode(Node):
         raise SavaError("valve driver lost its serial port; reconnect it and restart")
 
 
-MODES = {"params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode}
+class HungTeardownNode(Node):
+    """Ends its run at once, then hangs in destroy_node: in a sleep (GIL released) or, with ``gil``, in a C
+    call that holds the GIL (ctypes.PyDLL), as a hung DDS teardown might."""
+
+    def __init__(self, args: list[str] | None = None, *, gil: bool = False) -> None:
+        super().__init__("hung_teardown")
+        self.gil = gil
+        self.create_timer(0.0, rclpy.try_shutdown)
+
+    def destroy_node(self) -> None:
+        print("TEARDOWN", flush=True)
+        if self.gil:
+            ctypes.PyDLL(None).sleep(60)
+        time.sleep(60)
+
+
+MODES = {"params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode,
+         "hung_teardown": HungTeardownNode, "hung_teardown_gil": functools.partial(HungTeardownNode, gil=True)}
 
 if __name__ == "__main__":
     sys.exit(run_node(MODES[sys.argv[1]], sys.argv))  # the mode comes first, before --ros-args

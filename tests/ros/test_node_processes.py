@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+import time
 
 import pytest
 
 from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.launcher import NodeSpec
-from tests.ros.ros_support import helper_argv, run_helper, wait_for
+from sava_ros.nodes.runtime import TEARDOWN_TIMEOUT_S
+from tests.ros.ros_support import PROCESS_TIMEOUT_S, helper_argv, run_helper, wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -141,3 +143,20 @@ def test_domain_guard_is_active(ros_domain) -> None:
     assert os.environ["ROS_DOMAIN_ID"] == str(ros_domain.domain_id) != "0"
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert "ROS_LOCALHOST_ONLY" not in os.environ
+
+
+def test_a_hung_ros_teardown_ends_the_finished_node_with_its_own_code() -> None:
+    started = time.monotonic()
+    proc = run_helper("hung_teardown")
+    elapsed = time.monotonic() - started
+    assert proc.returncode == 0 and "TEARDOWN" in proc.stdout
+    assert f"ROS teardown did not finish within {TEARDOWN_TIMEOUT_S:g} s" in proc.stderr
+    assert "in destroy_node" in proc.stderr  # the stack says where it hung
+    assert elapsed < PROCESS_TIMEOUT_S - 5  # the deadline ended it, not the test's 60 s sleep
+
+
+def test_a_teardown_hung_in_a_call_holding_the_gil_is_ended_by_the_watchdog() -> None:
+    proc = run_helper("hung_teardown_gil")
+    assert proc.returncode == 1  # faulthandler's exit: no Python code could run to choose a code
+    assert "TEARDOWN" in proc.stdout and "in destroy_node" in proc.stderr
+    assert "Timeout" in proc.stderr  # faulthandler's "Timeout (0:00:04)!" header

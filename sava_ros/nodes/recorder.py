@@ -90,8 +90,8 @@ class RecorderNode(Node):
             if self._discover_all or (self._regex and self._regex.search(name)):
                 self._record(name, types[0], QosSpec())
 
-    def close_bag(self) -> None:
-        """Finish the bag (summary, metadata.yaml) once; later calls do nothing."""
+    def release(self) -> None:
+        """Finish the bag (summary, metadata.yaml) once; later calls do nothing (``Releasable``)."""
         if self._closed:
             return
         self._closed = True
@@ -103,7 +103,7 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         try:
-            self.close_bag()
+            self.release()
         finally:
             super().destroy_node()
 
@@ -156,7 +156,7 @@ def main(args: list[str] | None = None) -> None:
     finally:
         if node is not None:
             try:
-                node.close_bag()  # before the teardown's deadline: a big bag's summary takes its time
+                node.release()  # here, to report a failed close as the recorder's error
             except SavaError as err:  # closing the bag failed (e.g. no room for its summary)
                 code = _report(err, node)
         teardown(None, [node] if node is not None else [], code=code, name="sava_recorder")

@@ -21,7 +21,7 @@ import threading
 import types
 import typing
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from typing import Any, Literal
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 import rclpy
@@ -128,8 +128,26 @@ def run_node(
         logger.error(_error_line(err))
         code = EXIT_SAVA_ERROR
     finally:
+        if isinstance(node, Releasable):
+            try:
+                node.release()
+            except SavaError as err:
+                node.get_logger().error(_error_line(err))
+                code = EXIT_SAVA_ERROR
         teardown(exe, [node] if node is not None else [], code=code, name=log_name)
     return code
+
+
+@runtime_checkable
+class Releasable(Protocol):
+    """A node that owns something outside ROS (a bag file, a serial port) and frees it in ``release()``.
+
+    ``release()`` is idempotent and called before the ROS teardown and its deadline (see :func:`teardown`),
+    so a slow close (a big bag's summary, a serial reader thread) is never cut short; ``destroy_node``
+    calls it too, for code that destroys the node directly.
+    """
+
+    def release(self) -> None: ...
 
 
 #: Seconds the rclpy/DDS teardown of a finished node may take (it normally takes milliseconds).
@@ -154,9 +172,9 @@ def teardown(
 
     Why the deadline: the DDS participant's destruction can hang when peers vanish at the same moment
     (known in Fast DDS; seen here as a road node that ignored SIGINT and SIGTERM after a finished run).
-    Everything the node produced is delivered (and the recorder has closed its bag) before this runs,
-    so when the deadline passes the process logs one warning with the stacks and exits with ``code``
-    instead of waiting for the launcher's SIGKILL. If the hung call holds the GIL, the Python timer
+    Everything the node produced is delivered, and what it owns is released (:class:`Releasable`), before
+    this runs, so when the deadline passes the process logs one warning with the stacks and exits with
+    ``code`` instead of waiting for the launcher's SIGKILL. If the hung call holds the GIL, the Python timer
     cannot run; a faulthandler watchdog (no GIL needed) then exits with code 1 after 2 x ``timeout``.
     """
     timer = threading.Timer(timeout, _exit_without_teardown, args=(code, name, timeout))

@@ -102,8 +102,12 @@ class ValveDriverNode(Node):
         self.diag_pub.publish(diagnostics(self.get_clock().now().nanoseconds, "sava/valve_driver", level, message,
                                           values))
 
-    def destroy_node(self) -> None:
+    def release(self) -> None:
+        """Close the backend (idempotent; ``Releasable``): before the ROS teardown and its deadline."""
         self.loop.backend.close()
+
+    def destroy_node(self) -> None:
+        self.release()
         super().destroy_node()
 
 

@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from sava_ros.contract import STATE
 from sava_ros.errors import ParameterError, SavaError
 from sava_ros.nodes.runtime import (
+    TEARDOWN_TIMEOUT_S,
     declare_dataclass_parameters,
     joint_arrays,
     joint_state,
@@ -120,8 +121,25 @@ class HungTeardownNode(Node):
         time.sleep(60)
 
 
-MODES = {"params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode,
-         "hung_teardown": HungTeardownNode, "hung_teardown_gil": functools.partial(HungTeardownNode, gil=True)}
+class SlowReleaseNode(Node):
+    """Ends its run at once; its ``release()`` (a resource it owns) takes longer than the teardown deadline."""
+
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__("slow_release")
+        self.released = 0
+        self.create_timer(0.0, rclpy.try_shutdown)
+
+    def release(self) -> None:
+        time.sleep(1.5 * TEARDOWN_TIMEOUT_S)
+        self.released += 1
+        print(f"RELEASED {self.released}", flush=True)
+
+
+MODES = {
+    "params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode,
+    "slow_release": SlowReleaseNode, "hung_teardown": HungTeardownNode,
+    "hung_teardown_gil": functools.partial(HungTeardownNode, gil=True),
+}
 
 if __name__ == "__main__":
     sys.exit(run_node(MODES[sys.argv[1]], sys.argv))  # the mode comes first, before --ros-args

@@ -160,3 +160,10 @@ def test_a_teardown_hung_in_a_call_holding_the_gil_is_ended_by_the_watchdog() ->
     assert proc.returncode == 1  # faulthandler's exit: no Python code could run to choose a code
     assert "TEARDOWN" in proc.stdout and "in destroy_node" in proc.stderr
     assert "Timeout" in proc.stderr  # faulthandler's "Timeout (0:00:04)!" header
+
+
+def test_what_a_node_owns_is_released_in_full_before_the_teardown_deadline() -> None:
+    proc = run_helper("slow_release")  # release() takes 1.5 x the teardown deadline
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines().count("RELEASED 1") == 1 and "RELEASED 2" not in proc.stdout
+    assert "ROS teardown did not finish" not in proc.stderr

@@ -22,6 +22,9 @@ class PlantRunConfig(Validated):
     duration: float = param_field(5.0, "s", "simulated time; the plant stops after it", gt=0.0, source="-")
     command_timeout: float = param_field(0.005, "s", "watchdog: no valid command for this long sends the valves to the "
                                 "fail-safe (passive) opening", gt=0.0, source="-")
+    road_timeout: float = param_field(0.1, "s", "realtime: a road sample older than this makes the plant report "
+                             "'road stale' and count road_stale_steps (it keeps stepping on the last sample)",
+                             gt=0.0, source="-")
     min_state_subscribers: int = param_field(1, "-", "lockstep: wait for this many /sava/state subscribers before the "
                                     "first step (controller, recorder)", ge=0, source="-")
     start_timeout: float = param_field(30.0, "s", "give up when the peers have not connected after this long", gt=0.0,

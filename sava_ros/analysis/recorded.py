@@ -367,6 +367,12 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     result = SimResult(params=params, t=t, x=x, cmd=cmd, road=road,
                        meta={"source": "bag", "bag": str(path), "mode": timing.mode})
     result = dataclasses.replace(result, meta={**result.meta, "case": infer_case(result).value})
+    plant = stream.diagnostics.get("sava/plant")
+    stale = int(plant.values.get("road_stale_steps", "0")) if plant is not None else 0
+    if stale:
+        stream.warnings.append(f"the plant stepped {stale} periods on a stale road sample (no {ROAD.name} within "
+                               "its road_timeout: the road node fell behind or died); those periods did not see "
+                               "the road profile")
     for text in stream.warnings:
         warnings.warn(f"bag {path}: {text}", RecordedRunWarning, stacklevel=2)
     return RecordedRun(path=path, result=result, timing=timing, diagnostics=dict(stream.diagnostics),

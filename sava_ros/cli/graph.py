@@ -58,7 +58,10 @@ def format_summary(s: dict[str, object]) -> str:
             f"{s['steps_per_s']} steps/s; state-to-command latency p50 {s['latency_p50_ms']} ms, "
             f"p99 {s['latency_p99_ms']} ms, max {s['latency_max_ms']} ms; deadline misses {s['deadline_misses']} "
             f"({100 * float(s['deadline_miss_rate']):.3f} %); commands accepted {s['commands_accepted']}, "
-            f"watchdog timeouts {s['watchdog_timeouts']}; DDS domain {s['domain_id']}")
+            f"watchdog timeouts {s['watchdog_timeouts']}; DDS domain {s['domain_id']}"
+            + (f"\nWARNING: {s['road_stale_steps']} steps ran on a stale road sample (no /sava/road within the "
+               "plant's road_timeout): the road node fell behind or died; do not use this run's results"
+               if int(str(s.get("road_stale_steps", 0))) else ""))
 
 
 def run(args: argparse.Namespace) -> int:

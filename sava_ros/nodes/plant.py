@@ -46,7 +46,7 @@ class PlantNode(Node):
         params: PlantParams = read_dataclass_parameters(self, PlantParams)
         self.cfg: PlantRunConfig = read_dataclass_parameters(self, PlantRunConfig)
         self.loop = PlantLoop(params, mode=self.cfg.mode, duration=self.cfg.duration,
-                              command_timeout=self.cfg.command_timeout)
+                              command_timeout=self.cfg.command_timeout, road_timeout=self.cfg.road_timeout)
         self.lockstep = self.cfg.mode is Mode.LOCKSTEP
         self.state_pub = self.create_publisher(JointState, STATE.name, qos_profile(STATE.qos))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
@@ -118,7 +118,7 @@ class PlantNode(Node):
     def _on_road(self, msg: JointState) -> None:
         arrays = from_msg(msg)
         try:
-            self.loop.offer_road(arrays.stamp_ns, unpack_road(arrays))
+            self.loop.offer_road(arrays.stamp_ns, unpack_road(arrays), self._now_s())
         except ValueError:
             self.get_logger().warn("road message without a 'road' entry ignored", throttle_duration_sec=1.0)
         if self.lockstep:

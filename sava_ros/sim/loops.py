@@ -7,7 +7,10 @@ Lockstep (sim time): the plant publishes the state of period k (time t_k) and st
 the road sample and the valve command stamped t_k; the result equals the offline ``simulate`` exactly.
 Realtime (wall clock): the plant steps on its own timer with the latest command (zero-order hold) and the
 latest road sample; the command passes through the safety layer, whose watchdog sends the valves to the
-fail-safe opening when commands stop.
+fail-safe opening when commands stop. A road node cannot be made safe that way: when no road sample
+arrived for ``road_timeout`` the plant keeps the last one (zero-order hold), counts every such period in
+``road_stale_steps`` and says so in its diagnostics, so a run with a dead road is never taken for a
+good one.
 """
 
 from __future__ import annotations
@@ -67,15 +70,19 @@ class PlantCounters:
     steps: int = 0
     deadline_misses: int = 0
     stale_commands: int = 0  # lockstep: commands stamped for another period, ignored
+    road_stale_steps: int = 0  # realtime: periods stepped on a road sample older than road_timeout (or none)
 
 
 class PlantLoop:
     """Owns the plant, its safety layer and the period bookkeeping of the plant node."""
 
     def __init__(self, params: PlantParams, *, mode: Mode | str, duration: float, command_timeout: float,
-                 x0: np.ndarray | None = None) -> None:
+                 road_timeout: float = 0.1, x0: np.ndarray | None = None) -> None:
         if not duration > 0:
             raise ParameterError("duration", f"must be > 0 s, got {duration!r}")
+        if not road_timeout > 0:
+            raise ParameterError("road_timeout", f"must be > 0 s, got {road_timeout!r}")
+        self.road_timeout = road_timeout
         self.mode = Mode(mode)
         self.params = params
         self.plant = Plant(params, x0)
@@ -84,6 +91,8 @@ class PlantLoop:
         self.latency = LatencyStats()
         self.counters = PlantCounters()
         self._road: tuple[float, float] | None = None  # the sample the current period uses
+        self._road_at: float | None = None  # realtime: when (guard clock) the newest sample arrived
+        self._first_step_at: float | None = None  # realtime: the first sample gets road_timeout from here
         self._road_ahead: dict[int, tuple[float, float]] = {}  # lockstep: samples by stamp, read ahead
         self._cmd_stamp_ns: int | None = None
         self._last_due = 0  # realtime: periods due at the previous tick
@@ -113,11 +122,13 @@ class PlantLoop:
         """/sava/state of the current period, stamped t_k (lockstep) or ``stamp_ns`` (realtime: wall time)."""
         return pack_state(self.params, self.plant.x, self.road_sample(), self.t_ns if stamp_ns is None else stamp_ns)
 
-    def offer_road(self, stamp_ns: int, sample: tuple[float, float]) -> None:
-        """Realtime: the newest sample is used. Lockstep: samples for this and later periods are kept
-        (the road node streams ahead of the clock, so the road is off the critical path)."""
+    def offer_road(self, stamp_ns: int, sample: tuple[float, float], now_s: float | None = None) -> None:
+        """Realtime: the newest sample is used; ``now_s`` (the guard's clock) is when it arrived, for the road
+        watchdog. Lockstep: samples for this and later periods are kept (the road node streams ahead of the
+        clock, so the road is off the critical path)."""
         if self.mode is Mode.REALTIME:
             self._road = sample
+            self._road_at = now_s
         elif stamp_ns >= self.t_ns and len(self._road_ahead) < ROAD_AHEAD_LIMIT:
             self._road_ahead[stamp_ns] = sample
 
@@ -146,11 +157,24 @@ class PlantLoop:
         """Advance one period with the valves the safety layer allows now; returns the areas applied."""
         clock = self.t if now_s is None else now_s
         areas = self.guard.output(clock)
+        if self._first_step_at is None:
+            self._first_step_at = clock
+        if self.road_age(clock) > self.road_timeout:
+            self.counters.road_stale_steps += 1
         sample = self.road_sample()
         self._road_ahead.pop(self.t_ns, None)
         self.plant.advance(areas, sample)
         self.counters.steps += 1
         return areas
+
+    def road_age(self, now_s: float) -> float:
+        """Realtime: seconds since the newest road sample arrived (before the first: since the first step,
+        so a road that starts with the run is not stale). Lockstep: 0, the plant never steps without the
+        road sample of the period."""
+        if self.mode is Mode.LOCKSTEP:
+            return 0.0
+        since = self._road_at if self._road_at is not None else self._first_step_at
+        return 0.0 if since is None else now_s - since
 
     def guard_status(self, now_s: float | None = None) -> GuardStatus:
         return self.guard.status(self.t if now_s is None else now_s)
@@ -181,7 +205,8 @@ class PlantLoop:
             "mode": self.mode.value, "steps": c.steps, "sim_time_s": round(self.t, 9), "wall_s": round(wall_s, 4),
             "steps_per_s": round(c.steps / wall_s, 1) if wall_s > 0 else 0.0,
             "deadline_misses": c.deadline_misses, "deadline_miss_rate": round(c.deadline_misses / max(1, c.steps), 6),
-            "stale_commands": c.stale_commands, "latency_p50_ms": round(1e3 * lat["p50"], 4),
+            "stale_commands": c.stale_commands, "road_stale_steps": c.road_stale_steps,
+            "latency_p50_ms": round(1e3 * lat["p50"], 4),
             "latency_p99_ms": round(1e3 * lat["p99"], 4), "latency_max_ms": round(1e3 * lat["max"], 4),
             "commands_accepted": g.accepted, "commands_clamped": g.clamped, "watchdog_timeouts": g.timeouts,
             "guard_state": g.state.value,
@@ -193,6 +218,10 @@ class PlantLoop:
             return "error", f"{g.state.value}: valves at the fail-safe opening", values
         if g.state is GuardState.WAITING:
             return "warn", "no valid command yet: valves at the fail-safe opening", values
+        age = self.road_age(now_s)
+        if age > self.road_timeout and not self.done:
+            since = "no road sample yet" if self._road_at is None else f"no /sava/road for {age:.3g} s"
+            return "warn", f"road stale ({since}): stepping on the last road sample", values
         return "ok", "running", values
 
 

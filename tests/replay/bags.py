@@ -65,9 +65,11 @@ def diagnostics(stamp_ns: int, name: str, values: dict[str, str]) -> DiagnosticA
 
 def write_run_bag(path: Path, result: SimResult, *, edit: CommandEdit | None = None,
                   skip_commands: frozenset[int] = frozenset(), wall_period_ns: int = WALL_PERIOD_NS,
-                  realtime: bool = False, **writer_options: object) -> Path:
+                  realtime: bool = False, plant_values: dict[str, str] | None = None,
+                  **writer_options: object) -> Path:
     """Record ``result`` as the graph would in lockstep (``realtime``: no /clock, every message stamped
-    with its wall send time, commands with their state's); ``edit(k, areas)`` alters the k-th command."""
+    with its wall send time, commands with their state's); ``edit(k, areas)`` alters the k-th command;
+    ``plant_values`` add to (or replace) the plant's final diagnostics values."""
     with BagWriter(path, **writer_options) as w:  # type: ignore[arg-type]
         for topic in (CLOCK, STATE, ROAD, VALVE_CMD, DIAGNOSTICS):
             w.add_topic(topic.name, topic.type, topic.qos)
@@ -87,6 +89,7 @@ def write_run_bag(path: Path, result: SimResult, *, edit: CommandEdit | None = N
                 areas = result.cmd[k] if edit is None else edit(k, result.cmd[k].copy())
                 put(VALVE_CMD.name, to_msg(pack_command(areas, stamp)), wall + 2_000 + DELAY_NS + COMPUTE_NS)
         end = T0_NS + len(result.t) * wall_period_ns
-        put(DIAGNOSTICS.name, diagnostics(end, "sava/plant", {"steps": str(len(result.t))}), end)
+        plant = {"steps": str(len(result.t)), **(plant_values or {})}
+        put(DIAGNOSTICS.name, diagnostics(end, "sava/plant", plant), end)
         put(DIAGNOSTICS.name, diagnostics(end, "sava/controller", {"commands": str(len(result.t))}), end + 10)
     return path

@@ -117,3 +117,35 @@ def test_a_state_that_waited_in_a_queue_is_stale() -> None:
     assert c.command(100.1) is None and c.stale_skips == 1  # received now, stamped 100 ms ago
     c.offer_state(np.zeros(10), ns_from_s(100.098))
     assert c.command(100.1) is not None
+
+
+def test_realtime_road_watchdog_counts_and_reports_steps_on_a_stale_road() -> None:
+    p = PlantParams()
+    dt = p.integration.dt
+    loop = PlantLoop(p, mode="realtime", duration=1.0, command_timeout=1.0, road_timeout=0.1)
+    assert loop.offer_command(pack_command(hyd.passive_areas(p), ns_from_s(10.0)), 10.0)
+    loop.step(now_s=10.0)  # the first step: the first road sample gets road_timeout from here
+    assert loop.road_age(10.05) == pytest.approx(0.05) and loop.counters.road_stale_steps == 0
+    loop.step(now_s=10.2)  # 0.2 s and still no road sample
+    assert loop.counters.road_stale_steps == 1
+    assert loop.report(10.2, 1.0, started=True)[:2] == ("warn", "road stale (no road sample yet): stepping on the "
+                                                                "last road sample")
+    loop.offer_road(0, (0.01, 0.2), now_s=10.3)
+    loop.step(now_s=10.3 + dt)
+    assert loop.road_sample() == (0.01, 0.2) and loop.counters.road_stale_steps == 1
+    assert loop.report(10.3 + dt, 1.0, started=True)[0] == "ok"
+    loop.step(now_s=10.45)  # the road node died after its sample at 10.3
+    level, message, values = loop.report(10.45, 1.0, started=True)
+    assert (level, values["road_stale_steps"]) == ("warn", 2) and "no /sava/road for 0.15 s" in message
+    assert loop.road_sample() == (0.01, 0.2)  # held, as the message says
+    with pytest.raises(ParameterError, match="road_timeout"):
+        PlantLoop(p, mode="realtime", duration=1.0, command_timeout=1.0, road_timeout=0.0)
+
+
+def test_lockstep_never_counts_a_stale_road() -> None:
+    p = PlantParams()
+    loop = PlantLoop(p, mode="lockstep", duration=0.01, command_timeout=0.005, road_timeout=1e-9)
+    loop.offer_road(0, (0.0, 0.0))
+    loop.step()
+    assert loop.road_age(123.0) == 0.0 and loop.counters.road_stale_steps == 0
+    assert loop.report(0.001, 1.0, started=True)[2]["road_stale_steps"] == 0

@@ -1,7 +1,9 @@
-"""The graph runner's params file: one document from the same dataclasses the nodes declare from."""
+"""The graph runner's params file (one document from the same dataclasses the nodes declare from) and
+its run summary."""
 
 from __future__ import annotations
 
+from sava_ros.cli.graph import format_summary
 from sava_ros.graph.runner import GraphConfig, params_document
 from sava_ros.models.params import PlantParams
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
@@ -32,3 +34,13 @@ def test_a_recording_makes_every_publisher_wait_for_the_recorder() -> None:
     assert rec["/sava_controller"]["ros__parameters"]["min_subscribers"] == 2
     assert rec["/sava_road"]["ros__parameters"]["min_subscribers"] == 2
     assert rec["/sava_recorder"]["ros__parameters"]["path"] == "/tmp/x"
+
+
+def test_graph_summary_warns_about_a_run_on_a_stale_road() -> None:
+    summary = {"mode": "realtime", "steps": 2000, "sim_time_s": 2.0, "wall_s": 2.01, "steps_per_s": 995.0,
+               "latency_p50_ms": 1.2, "latency_p99_ms": 2.5, "latency_max_ms": 9.0, "deadline_misses": 3,
+               "deadline_miss_rate": 0.0015, "commands_accepted": 1990, "watchdog_timeouts": 0, "domain_id": 42,
+               "road_stale_steps": 0}
+    assert "WARNING" not in format_summary(summary)
+    text = format_summary({**summary, "road_stale_steps": 412})
+    assert text.splitlines()[1].startswith("WARNING: 412 steps ran on a stale road sample")

@@ -12,6 +12,7 @@ both, and :func:`sava_ros.bag.open_bag` reads it as it is.
 
 from __future__ import annotations
 
+import contextlib
 import operator
 import threading
 from collections.abc import Callable, Mapping
@@ -137,6 +138,11 @@ class McapFileWriter:
     def stats(self) -> FileStats:
         start = self.start_ns or 0
         return FileStats(self.path.name, start, (self.end_ns or 0) - start, self.message_count)
+
+    def abort(self) -> None:
+        """Close the file as it is: no summary, no footer (the chunk being filled is dropped)."""
+        with contextlib.suppress(OSError):
+            self._sink.close()
 
     def close(self, metadata: Mapping[str, object]) -> None:
         """Write the ``rosbag2`` metadata record, the summary and the footer, then close the file."""
@@ -306,6 +312,20 @@ class BagWriter:
             self._done = files
             self._guarded(lambda: write_metadata_file(self.path, metadata))
 
+    def abort(self) -> None:
+        """Stop without finishing the bag; idempotent, never raises.
+
+        For after a refused write (disk full, file-size limit): finishing would write a summary behind a
+        possibly torn chunk and fail again. The file is closed as it is; every chunk written before stays
+        readable (``sava bag info`` says "unfinished") and ``sava bag repair`` adds the index, summary and
+        metadata.yaml once there is room. The chunk being filled is lost.
+        """
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._file.abort()
+
     def _check_open(self) -> None:
         if self._closed:
             raise BagWriteError(f"bag {self.path} is closed; open a new BagWriter to record more")
@@ -325,4 +345,7 @@ class BagWriter:
     def __exit__(
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
-        self.close()
+        if isinstance(exc, BagWriteError):
+            self.abort()  # a refused write: finishing would only fail again and hide the first error
+        else:
+            self.close()

@@ -100,6 +100,8 @@ class RecorderNode(Node):
         if self.write_failed is None:
             self.writer.close()
             self._log_closed()
+        else:
+            self.writer.abort()
 
     def destroy_node(self) -> None:
         try:

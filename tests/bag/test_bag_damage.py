@@ -30,6 +30,8 @@ from sava_ros.bag import (
     BagCorruptError,
     BagNotFoundError,
     BagTruncatedError,
+    BagWriteError,
+    BagWriter,
     NotABagError,
     info,
     open_bag,
@@ -354,3 +356,38 @@ def test_sigkill_while_writing_keeps_finished_chunks_and_repair_rebuilds(tmp_pat
         assert reader.message_count == len(got)
         assert sum(1 for c, _, raw in reader.messages() if reader.deserialize(raw, c.msgtype)) == len(got)
     assert not repair(bag).changed  # a repaired bag is sound
+
+
+def test_abort_leaves_the_flushed_chunks_readable_and_repairable(tmp_path: Path) -> None:
+    items = samples(300)
+    bag = tmp_path / "aborted"
+    writer = BagWriter(bag, chunk_interval_s=None)
+    for topic in SAMPLE_TOPICS:
+        writer.add_topic(topic.name, topic.type, topic.qos)
+    for k, s in enumerate(items):
+        writer.write(s.topic, s.data, log_time_ns=s.log_time_ns, publish_time_ns=s.publish_time_ns)
+        if k == 199:
+            writer.flush()  # the first 200 are in a finished chunk; the last 100 in the one being filled
+    writer.abort()
+    writer.abort()  # idempotent
+    with pytest.raises(BagWriteError, match="closed"):
+        writer.write(items[0].topic, items[0].data, log_time_ns=1, publish_time_ns=1)
+    assert sorted(p.name for p in bag.iterdir()) == ["aborted_0.mcap"]  # no summary, no metadata.yaml
+    got, err = read_all(bag)
+    assert got == as_tuples(items[:200]) and isinstance(err, BagTruncatedError)
+    assert repair(bag).message_count == 200
+    assert as_tuples(open_bag(bag).messages()) == as_tuples(items[:200])
+
+
+def test_a_refused_write_inside_with_aborts_and_keeps_the_first_error(tmp_path: Path) -> None:
+    items = samples(50)
+    bag = tmp_path / "refused"
+    with pytest.raises(BagWriteError, match="disk full"), BagWriter(bag, chunk_interval_s=None) as writer:
+        for topic in SAMPLE_TOPICS:
+            writer.add_topic(topic.name, topic.type, topic.qos)
+        for s in items:
+            writer.write(s.topic, s.data, log_time_ns=s.log_time_ns, publish_time_ns=s.publish_time_ns)
+        writer.flush()
+        raise BagWriteError("writing bag refused: disk full")  # as _guarded raises it for ENOSPC
+    assert not (bag / "metadata.yaml").exists()  # aborted, not finished behind the failure
+    assert read_all(bag)[0] == as_tuples(items)

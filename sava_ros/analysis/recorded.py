@@ -30,7 +30,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from sava_ros.bag import BagMessage, open_bag
+from sava_ros.bag import Bag, BagMessage, open_bag
+from sava_ros.bag.cdr import JOINT_STATE, JointStateDecoder
 from sava_ros.bag.reader import problems_error
 from sava_ros.contract import (
     CLOCK,
@@ -211,13 +212,17 @@ def _collect(path: Path) -> _Stream:
     bag = open_bag(path)
     out = _Stream()
     decoded = {STATE.name, VALVE_CMD.name, ROAD.name, DIAGNOSTICS.name}
+    decoders: dict[str, JointStateDecoder] = {}
     undecodable = 0
     for message in bag.messages(strict=False):
         out.log_times.setdefault(message.topic, []).append(message.log_time_ns)
         if message.topic not in decoded:
             continue
         try:
-            _take(out, message, bag.decode(message))
+            if message.topic == DIAGNOSTICS.name:
+                _take_diagnostics(out, bag.decode(message))
+            else:
+                _take_joint_state(out, message, _joint_arrays(bag, message, decoders))
         except BagError as err:
             undecodable += 1
             if undecodable == 1:
@@ -233,22 +238,36 @@ def _collect(path: Path) -> _Stream:
     return out
 
 
-def _take(out: _Stream, message: BagMessage, msg: Any) -> None:
+def _joint_arrays(bag: Bag, message: BagMessage, decoders: dict[str, JointStateDecoder]) -> JointArrays:
+    """The contract arrays of a recorded JointState: the direct CDR decoder (one per topic: it reuses the
+    topic's names), or the bag's generic decoder for a buffer it does not read (its error names the message)."""
+    if message.type == JOINT_STATE:
+        decoder = decoders.get(message.topic)
+        if decoder is None:
+            decoder = decoders[message.topic] = JointStateDecoder()
+        try:
+            return JointArrays(*decoder(message.data))
+        except ValueError:
+            pass
+    return joint_arrays_of(bag.decode(message))
+
+
+def _take_joint_state(out: _Stream, message: BagMessage, arrays: JointArrays) -> None:
     if message.topic == STATE.name:
-        out.states.append((joint_arrays_of(msg), message.log_time_ns, message.publish_time_ns))
+        out.states.append((arrays, message.log_time_ns, message.publish_time_ns))
     elif message.topic == VALVE_CMD.name:
-        arrays = joint_arrays_of(msg)
         out.commands.append((arrays.stamp_ns, unpack_command(arrays), message.log_time_ns, message.publish_time_ns))
     elif message.topic == ROAD.name:
-        arrays = joint_arrays_of(msg)
         out.road.setdefault(arrays.stamp_ns, unpack_road(arrays))
-    else:
-        for status in msg.status:
-            level = status.level
-            out.diagnostics[status.name] = NodeDiagnostics(
-                status.name, int.from_bytes(level, "little") if isinstance(level, bytes) else int(level),
-                status.message, int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec),
-                {kv.key: kv.value for kv in status.values})
+
+
+def _take_diagnostics(out: _Stream, msg: Any) -> None:
+    for status in msg.status:
+        level = status.level
+        out.diagnostics[status.name] = NodeDiagnostics(
+            status.name, int.from_bytes(level, "little") if isinstance(level, bytes) else int(level),
+            status.message, int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec),
+            {kv.key: kv.value for kv in status.values})
 
 
 def _topic_timing(topic: str, log_ns: list[int]) -> TopicTiming:

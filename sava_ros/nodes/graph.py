@@ -18,7 +18,7 @@ from sava_ros.nodes.controller import ControllerNode
 from sava_ros.nodes.plant import PlantNode
 from sava_ros.nodes.recorder import RecorderNode
 from sava_ros.nodes.road import RoadNode
-from sava_ros.nodes.runtime import Releasable, enable_stack_dumps, teardown
+from sava_ros.nodes.runtime import enable_stack_dumps, teardown
 
 CLASSES: dict[str, type[Node]] = {"road": RoadNode, "controller": ControllerNode, "plant": PlantNode,
                                   "recorder": RecorderNode}
@@ -48,14 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         plant = next((n for n in nodes if isinstance(n, PlantNode)), None)
         if plant is not None and plant.loop.done:
             print("summary " + json.dumps(plant.report()[2], sort_keys=True), flush=True)
-        for node in nodes:
-            if isinstance(node, Releasable):
-                try:
-                    node.release()  # the recorder's bag, before the teardown's deadline
-                except SavaError as err:  # e.g. no room for the summary: the bag stays readable for repair
-                    print(f"[ERROR] [sava_graph]: {err}", file=sys.stderr, flush=True)
-                    code = 2
-        teardown(exe, list(reversed(nodes)), code=code, name="sava_graph")
+        code = teardown(exe, list(reversed(nodes)), code=code, name="sava_graph")
     return code
 
 

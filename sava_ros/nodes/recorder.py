@@ -156,12 +156,8 @@ def main(args: list[str] | None = None) -> None:
     except SavaError as err:
         code = _report(err, node)
     finally:
-        if node is not None:
-            try:
-                node.release()  # here, to report a failed close as the recorder's error
-            except SavaError as err:  # closing the bag failed (e.g. no room for its summary)
-                code = _report(err, node)
-        teardown(None, [node] if node is not None else [], code=code, name="sava_recorder")
+        code = teardown(None, [node] if node is not None else [], code=code, name="sava_recorder",
+                        report=lambda err: _report(err, node))  # a failed close: e.g. no room for the summary
     sys.exit(code)
 
 

@@ -128,13 +128,9 @@ def run_node(
         logger.error(_error_line(err))
         code = EXIT_SAVA_ERROR
     finally:
-        if isinstance(node, Releasable):
-            try:
-                node.release()
-            except SavaError as err:
-                node.get_logger().error(_error_line(err))
-                code = EXIT_SAVA_ERROR
-        teardown(exe, [node] if node is not None else [], code=code, name=log_name)
+        release_log = rclpy.logging.get_logger(node.get_name() if node is not None else log_name)
+        code = teardown(exe, [node] if node is not None else [], code=code, name=log_name,
+                        report=lambda err: release_log.error(_error_line(err)))
     return code
 
 
@@ -166,17 +162,30 @@ def teardown(
     *,
     code: int,
     name: str,
+    report: Callable[[SavaError], object] | None = None,
     timeout: float = TEARDOWN_TIMEOUT_S,
-) -> None:
-    """Shut down ``executor``, destroy ``nodes`` (in order) and rclpy, within ``timeout`` seconds.
+) -> int:
+    """Release what ``nodes`` own, then shut down ``executor``, destroy ``nodes`` (in order) and rclpy
+    within ``timeout`` seconds. Returns the exit code: ``code``, or :data:`EXIT_SAVA_ERROR` when a
+    release failed (e.g. no room for a bag's summary), which ``report`` (default: one ``[ERROR]`` line on
+    stderr) tells the user.
 
-    Why the deadline: the DDS participant's destruction can hang when peers vanish at the same moment
-    (known in Fast DDS; seen here as a road node that ignored SIGINT and SIGTERM after a finished run).
-    Everything the node produced is delivered, and what it owns is released (:class:`Releasable`), before
-    this runs, so when the deadline passes the process logs one warning with the stacks and exits with
-    ``code`` instead of waiting for the launcher's SIGKILL. If the hung call holds the GIL, the Python timer
-    cannot run; a faulthandler watchdog (no GIL needed) then exits with code 1 after 2 x ``timeout``.
+    The releases (:class:`Releasable`) come first and have no deadline: a big bag's summary or a serial
+    reader thread may take their time. The ROS teardown has one because the DDS participant's
+    destruction can hang when peers vanish at the same moment (known in Fast DDS; seen here as a road
+    node that ignored SIGINT and SIGTERM after a finished run). Everything the node produced is delivered
+    and what it owns released by then, so when the deadline passes the process logs one warning with the
+    stacks and exits with the code instead of waiting for the launcher's SIGKILL. If the hung call holds
+    the GIL, the Python timer cannot run; a faulthandler watchdog (no GIL needed) then exits with code 1
+    after 2 x ``timeout``.
     """
+    for node in nodes:
+        if isinstance(node, Releasable):
+            try:
+                node.release()
+            except SavaError as err:
+                (report or (lambda e: print(f"[ERROR] [{name}]: {e}", file=sys.stderr, flush=True)))(err)
+                code = EXIT_SAVA_ERROR
     timer = threading.Timer(timeout, _exit_without_teardown, args=(code, name, timeout))
     timer.daemon = True
     timer.start()
@@ -190,6 +199,7 @@ def teardown(
     finally:
         faulthandler.cancel_dump_traceback_later()
         timer.cancel()
+    return code
 
 
 def _exit_without_teardown(code: int, name: str, timeout: float) -> None:

@@ -135,9 +135,16 @@ class SlowReleaseNode(Node):
         print(f"RELEASED {self.released}", flush=True)
 
 
+class FailingReleaseNode(SlowReleaseNode):
+    """Ends its run at once; freeing what it owns fails (as a bag's summary on a full disk would)."""
+
+    def release(self) -> None:
+        raise SavaError("no room to finish bags/run1; free space, then run `sava bag repair bags/run1`")
+
+
 MODES = {
     "params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode,
-    "slow_release": SlowReleaseNode, "hung_teardown": HungTeardownNode,
+    "slow_release": SlowReleaseNode, "failing_release": FailingReleaseNode, "hung_teardown": HungTeardownNode,
     "hung_teardown_gil": functools.partial(HungTeardownNode, gil=True),
 }
 

@@ -167,3 +167,10 @@ def test_what_a_node_owns_is_released_in_full_before_the_teardown_deadline() -> 
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines().count("RELEASED 1") == 1 and "RELEASED 2" not in proc.stdout
     assert "ROS teardown did not finish" not in proc.stderr
+
+
+def test_a_failed_release_exits_2_with_one_line() -> None:
+    proc = run_helper("failing_release")
+    assert proc.returncode == 2 and "Traceback" not in proc.stdout + proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "[slow_release]: error: no room" in lines[0] and "sava bag repair" in lines[0], lines

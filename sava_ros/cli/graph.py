@@ -61,7 +61,7 @@ def format_summary(s: dict[str, object]) -> str:
             f"watchdog timeouts {s['watchdog_timeouts']}; DDS domain {s['domain_id']}"
             + (f"\nWARNING: {s['road_stale_steps']} steps ran on a stale road sample (no /sava/road within the "
                "plant's road_timeout): the road node fell behind or died; do not use this run's results"
-               if int(str(s.get("road_stale_steps", 0))) else ""))
+               if s.get("road_stale_steps") else ""))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -156,17 +156,16 @@ def test_killed_road_leaves_the_plant_running_on_the_last_sample_and_a_new_road_
     assert np.any(road_t > t_restart), "the new road node's samples did not arrive"
     in_gap = np.sum((state_t > gap[0]) & (state_t < gap[1]))
     at_failsafe = np.mean(np.all(valves == PASSIVE, axis=1)) if len(valves) else 1.0
-    plant = [(m.log_time_ns * 1e-9, st) for m in b.messages(["/diagnostics"])
-             for st in b.decode(m).status if st.name == "sava/plant"]
-    stale = [(t, st) for t, st in plant if t > t_kill and st.message.startswith("road stale")]
-    steps = max((int({kv.key: kv.value for kv in st.values}["road_stale_steps"]) for _, st in plant), default=0)
-    first = stale[0][0] - t_kill if stale else float("nan")
+    plant = [(t * 1e-9, msg, v) for t, _, msg, v in diagnostics(bag, "sava/plant")]
+    stale = [t for t, msg, _ in plant if t > t_kill and msg.startswith("road stale")]
+    steps = max((int(v["road_stale_steps"]) for *_, v in plant), default=0)
+    first = stale[0] - t_kill if stale else float("nan")
     print(f"\nroad killed: the plant kept publishing {in_gap} states in {gap[1] - gap[0]:.1f} s without a road "
           f"(it holds the last sample); {steps} steps counted as road_stale_steps, first 'road stale' "
           f"diagnostics {first:.2f} s after the kill; valves at fail-safe in {at_failsafe:.1%}")
     assert in_gap > 100, "the plant stopped when the road died"
     assert len(valves) > 100 and at_failsafe < CONTROL_GOES_ON_MAX_FAILSAFE, "control stopped when the road died"
-    assert stale and stale[0][0] < t_restart, "the plant did not report the dead road in its diagnostics"
+    assert stale and stale[0] < t_restart, "the plant did not report the dead road in its diagnostics"
     assert steps >= 0.5 * in_gap, "the steps on the held road sample were not counted"
 
 

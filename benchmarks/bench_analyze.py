@@ -55,8 +55,10 @@ def main() -> None:
         bag = write_run_bag(Path(tmp) / "run", run(road="white-noise", duration=args.seconds))
         n = sum(t.message_count for t in open_bag(bag).topics())
         mib = sum(f.stat().st_size for f in bag.iterdir()) / 2**20
-        print(f"bag: {args.seconds:g} s x 1 kHz, {n} messages, {mib:.1f} MiB, written in "
-              f"{time.perf_counter() - start:.1f} s")
+        print(
+            f"bag: {args.seconds:g} s x 1 kHz, {n} messages, {mib:.1f} MiB, written in "
+            f"{time.perf_counter() - start:.1f} s"
+        )
 
         def iterate() -> None:
             for _ in open_bag(bag).messages():
@@ -73,9 +75,12 @@ def main() -> None:
                     raise SystemExit("sava analyze failed")
 
         base = best_of(args.repeat, iterate)
-        rows = [("baseline: messages()", base), ("decode every message", best_of(args.repeat, decode)),
-                ("load_recorded_run", best_of(args.repeat, lambda: load_recorded_run(bag))),
-                ("sava analyze (all outputs)", best_of(args.repeat, analyze))]
+        rows = [
+            ("baseline: messages()", base),
+            ("decode every message", best_of(args.repeat, decode)),
+            ("load_recorded_run", best_of(args.repeat, lambda: load_recorded_run(bag))),
+            ("sava analyze (all outputs)", best_of(args.repeat, analyze)),
+        ]
         print(f"{'step':28s} {'time [s]':>9s} {'msg/s':>10s} {'vs baseline':>12s} {'x real time':>12s}")
         for name, t in rows:
             print(f"{name:28s} {t:9.3f} {n / t:10.0f} {base / t:12.3f} {args.seconds / t:12.1f}")

@@ -79,8 +79,10 @@ def bench_road(road_name: str, params: PlantParams) -> None:
     ref_xs = ref["x_s"][keep]
     scale = np.max(np.abs(ref_xs))
     err_ours = np.max(np.abs(r["x_s"][keep] - ref_xs)) / scale
-    print(f"{road_name:12s} {'sava (compiled)':16s} {1e3 * t_ours:10.2f} {DURATION / t_ours:12.0f} "
-          f"{err_ours:11.2e} {1.0:8.1f}")
+    print(
+        f"{road_name:12s} {'sava (compiled)':16s} {1e3 * t_ours:10.2f} {DURATION / t_ours:12.0f} "
+        f"{err_ours:11.2e} {1.0:8.1f}"
+    )
     x0 = initial_state(params)[:8]
 
     def f(t: float, x: np.ndarray) -> np.ndarray:
@@ -91,8 +93,16 @@ def bench_road(road_name: str, params: PlantParams) -> None:
         for rtol in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
             t0 = time.perf_counter()
             # max_step: without it LSODA steps over the swell, which starts after 0.2 s of flat road
-            sol = solve_ivp(f, (0.0, t_eval[-1]), x0, method=method, t_eval=t_eval, rtol=rtol,
-                            atol=rtol * np.array([1e-2] * 3 + [1e-1] * 3 + [1e5] * 2), max_step=0.01)
+            sol = solve_ivp(
+                f,
+                (0.0, t_eval[-1]),
+                x0,
+                method=method,
+                t_eval=t_eval,
+                rtol=rtol,
+                atol=rtol * np.array([1e-2] * 3 + [1e-1] * 3 + [1e5] * 2),
+                max_step=0.01,
+            )
             wall = time.perf_counter() - t0
             if not sol.success:
                 continue
@@ -105,8 +115,10 @@ def bench_road(road_name: str, params: PlantParams) -> None:
             continue
         rtol, wall, err = chosen
         per_s = wall / IVP_HORIZON
-        print(f"{road_name:12s} {method + f' rtol={rtol:.0e}':16s} {1e3 * per_s * DURATION:10.1f} "
-              f"{1 / per_s:12.1f} {err:11.2e} {per_s * DURATION / t_ours:8.0f}")
+        print(
+            f"{road_name:12s} {method + f' rtol={rtol:.0e}':16s} {1e3 * per_s * DURATION:10.1f} "
+            f"{1 / per_s:12.1f} {err:11.2e} {per_s * DURATION / t_ours:8.0f}"
+        )
 
 
 def main() -> None:

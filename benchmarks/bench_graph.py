@@ -22,11 +22,17 @@ from sava_ros.sim.simulate import simulate
 
 def config(mode: str, duration: float, rate_hz: float) -> GraphConfig:
     base = PlantParams()
-    params = base.replace(integration=dataclasses.replace(base.integration, control_rate_hz=rate_hz,
-                                                          substeps=max(1, round(10 * 1000 / rate_hz))))
-    return GraphConfig(params=params, plant=PlantRunConfig(mode=mode, duration=duration),
-                       controller=ControllerRunConfig(mode=mode),
-                       road=RoadRunConfig(mode=mode, road="white-noise", duration=duration, rate_hz=rate_hz))
+    params = base.replace(
+        integration=dataclasses.replace(
+            base.integration, control_rate_hz=rate_hz, substeps=max(1, round(10 * 1000 / rate_hz))
+        )
+    )
+    return GraphConfig(
+        params=params,
+        plant=PlantRunConfig(mode=mode, duration=duration),
+        controller=ControllerRunConfig(mode=mode),
+        road=RoadRunConfig(mode=mode, road="white-noise", duration=duration, rate_hz=rate_hz),
+    )
 
 
 def main() -> None:
@@ -44,13 +50,17 @@ def main() -> None:
     quiet = lambda line: None  # noqa: E731
     for label, single in (("lockstep, separate processes", False), ("lockstep, one process", True)):
         s = run_graph(config("lockstep", args.duration, 1000.0), sink=quiet, single_process=single)
-        print(f"{label:32s} {s['steps_per_s']:8.0f} steps/s  (offline is {offline / s['steps_per_s']:,.0f}x faster); "
-              f"round trip p50 {s['latency_p50_ms']} ms p99 {s['latency_p99_ms']} ms")
+        print(
+            f"{label:32s} {s['steps_per_s']:8.0f} steps/s  (offline is {offline / s['steps_per_s']:,.0f}x faster); "
+            f"round trip p50 {s['latency_p50_ms']} ms p99 {s['latency_p99_ms']} ms"
+        )
     for rate in (500.0, 1000.0):
         s = run_graph(config("realtime", args.duration, rate), sink=quiet)
-        print(f"realtime {rate:6.0f} Hz: latency p50 {s['latency_p50_ms']} ms, p99 {s['latency_p99_ms']} ms, "
-              f"max {s['latency_max_ms']} ms; deadline misses {s['deadline_misses']} of {s['steps']} "
-              f"({100 * s['deadline_miss_rate']:.2f} %); commands {s['commands_accepted']}")
+        print(
+            f"realtime {rate:6.0f} Hz: latency p50 {s['latency_p50_ms']} ms, p99 {s['latency_p99_ms']} ms, "
+            f"max {s['latency_max_ms']} ms; deadline misses {s['deadline_misses']} of {s['steps']} "
+            f"({100 * s['deadline_miss_rate']:.2f} %); commands {s['commands_accepted']}"
+        )
 
 
 if __name__ == "__main__":

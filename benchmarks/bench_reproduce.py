@@ -54,13 +54,19 @@ def main() -> int:
     swell, noise = bare_simulate(config, Road.SWELL), bare_simulate(config, Road.WHITE_NOISE)
     per_sim = outcome.elapsed / outcome.n_runs
     bare_mix = (n_swell * swell + n_noise * noise) / (n_swell + n_noise)
-    print(f"sava reproduce ({'quick' if '--quick' in sys.argv else 'full'}): {outcome.elapsed:.1f} s for "
-          f"{outcome.n_runs} simulations ({n_swell} swell {config.swell_duration:g} s, {n_noise} white noise "
-          f"{config.noise_duration:g} s); limit {LIMIT_S:g} s: {'OK' if outcome.elapsed < LIMIT_S else 'EXCEEDED'}")
-    print(f"bare simulate: swell {1e3 * swell:.1f} ms, white noise {1e3 * noise:.1f} ms; "
-          f"same mix {1e3 * bare_mix:.1f} ms per run")
-    print(f"time per simulation in reproduce: {1e3 * per_sim:.1f} ms = {per_sim / bare_mix:.2f} x a bare "
-          f"simulate call of the same mix ({per_sim / noise:.2f} x one bare white-noise call)")
+    print(
+        f"sava reproduce ({'quick' if '--quick' in sys.argv else 'full'}): {outcome.elapsed:.1f} s for "
+        f"{outcome.n_runs} simulations ({n_swell} swell {config.swell_duration:g} s, {n_noise} white noise "
+        f"{config.noise_duration:g} s); limit {LIMIT_S:g} s: {'OK' if outcome.elapsed < LIMIT_S else 'EXCEEDED'}"
+    )
+    print(
+        f"bare simulate: swell {1e3 * swell:.1f} ms, white noise {1e3 * noise:.1f} ms; "
+        f"same mix {1e3 * bare_mix:.1f} ms per run"
+    )
+    print(
+        f"time per simulation in reproduce: {1e3 * per_sim:.1f} ms = {per_sim / bare_mix:.2f} x a bare "
+        f"simulate call of the same mix ({per_sim / noise:.2f} x one bare white-noise call)"
+    )
     return 0
 
 

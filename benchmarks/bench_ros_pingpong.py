@@ -266,8 +266,10 @@ def main() -> int:
     with allocate_domain() as lease:
         env = lease.env()
         os.environ.update(env)  # this process joins the same private domain
-        print(f"domain {lease.domain_id}, {args.rounds} rounds per case, {N_ENTRIES}-entry JointState, "
-              f"reliable keep_last {CONTROL_QOS.depth}")
+        print(
+            f"domain {lease.domain_id}, {args.rounds} rounds per case, {N_ENTRIES}-entry JointState, "
+            f"reliable keep_last {CONTROL_QOS.depth}"
+        )
         cases: list[tuple[str, list[int]]] = []
         for executor in ("single", "events"):
             cases.append((f"rtt cross-process {executor}", run_cross(executor, "echo", args.rounds, env)))

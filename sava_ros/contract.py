@@ -81,30 +81,54 @@ ESTOP_QOS = QosSpec(reliability="reliable", durability="transient_local", histor
 JOINT_STATE = "sensor_msgs/msg/JointState"
 
 ROAD = Topic(
-    "/sava/road", JOINT_STATE, CONTROL_QOS, "once per control period",
-    "position m, velocity m/s", "road input x_d, x'_d under the tyre (entry 'road')",
+    "/sava/road",
+    JOINT_STATE,
+    CONTROL_QOS,
+    "once per control period",
+    "position m, velocity m/s",
+    "road input x_d, x'_d under the tyre (entry 'road')",
 )
 STATE = Topic(
-    "/sava/state", JOINT_STATE, CONTROL_QOS, "once per control period",
+    "/sava/state",
+    JOINT_STATE,
+    CONTROL_QOS,
+    "once per control period",
     "bodies m, m/s, m/s^2; actuators m, m/s, Pa; valves m^2",
     "full plant state, self-describing by entry name",
 )
 VALVE_CMD = Topic(
-    "/sava/valve_cmd", JOINT_STATE, CONTROL_QOS, "once per control period",
-    "position m^2", "commanded orifice area of each valve, stamped with the answered state's stamp",
+    "/sava/valve_cmd",
+    JOINT_STATE,
+    CONTROL_QOS,
+    "once per control period",
+    "position m^2",
+    "commanded orifice area of each valve, stamped with the answered state's stamp",
 )
 CLOCK = Topic(
-    "/clock", "rosgraph_msgs/msg/Clock", CLOCK_QOS, "once per control period (lockstep only)",
-    "ns", "simulation time owned by the plant in lockstep mode",
+    "/clock",
+    "rosgraph_msgs/msg/Clock",
+    CLOCK_QOS,
+    "once per control period (lockstep only)",
+    "ns",
+    "simulation time owned by the plant in lockstep mode",
 )
 DIAGNOSTICS = Topic(
-    "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DIAG_QOS, "1 Hz",
-    "-", "rates, deadline misses, latency, rejected commands, watchdog state",
+    "/diagnostics",
+    "diagnostic_msgs/msg/DiagnosticArray",
+    DIAG_QOS,
+    "1 Hz",
+    "-",
+    "rates, deadline misses, latency, rejected commands, watchdog state",
 )
 ESTOP = Topic(
-    "/sava/estop", "std_msgs/msg/Bool", ESTOP_QOS, "on change",
-    "-", "true forces the fail-safe valve opening until a false arrives",
+    "/sava/estop",
+    "std_msgs/msg/Bool",
+    ESTOP_QOS,
+    "on change",
+    "-",
+    "true forces the fail-safe valve opening until a false arrives",
 )
+
 
 def input_qos(topic: Topic, *, realtime: bool) -> QosSpec:
     """QoS a node subscribes to a control-loop input with. Lockstep: the topic's own (deep: nothing may be
@@ -152,8 +176,10 @@ def pack_state(params: PlantParams, x: np.ndarray, road: tuple[float, float], st
 
     lay = layout_for(params.model)
     pos_b, vel_b, acc_b = body_kinematics(params, x, road[0])
-    s1, s2 = pos_b[lay.body_names.index("seat")] - pos_b[lay.body_names.index("sprung")], \
-        pos_b[lay.body_names.index("sprung")] - pos_b[lay.body_names.index("unsprung")]
+    s1, s2 = (
+        pos_b[lay.body_names.index("seat")] - pos_b[lay.body_names.index("sprung")],
+        pos_b[lay.body_names.index("sprung")] - pos_b[lay.body_names.index("unsprung")],
+    )
     v_seat, v_sprung, v_unsprung = (vel_b[lay.body_names.index(b)] for b in ("seat", "sprung", "unsprung"))
     position = np.concatenate([pos_b, [s1, s2], [x[lay.av1], x[lay.av2]]])
     velocity = np.concatenate([vel_b, [v_seat - v_sprung, v_sprung - v_unsprung], [0.0, 0.0]])

@@ -12,44 +12,82 @@ from sava_ros.errors import ParameterError
 from sava_ros.models.params import Validated, param_field
 from sava_ros.sim.loops import Mode
 
-_MODE_META = {"unit": "-", "doc": "lockstep (sim time, deterministic) or realtime (wall clock, for HIL)",
-              "source": "-", "choices": [m.value for m in Mode]}
+_MODE_META = {
+    "unit": "-",
+    "doc": "lockstep (sim time, deterministic) or realtime (wall clock, for HIL)",
+    "source": "-",
+    "choices": [m.value for m in Mode],
+}
 
 
 @dataclass(frozen=True)
 class PlantRunConfig(Validated):
     mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
     duration: float = param_field(5.0, "s", "simulated time; the plant stops after it", gt=0.0, source="-")
-    command_timeout: float = param_field(0.005, "s", "watchdog: no valid command for this long sends the valves to the "
-                                "fail-safe (passive) opening", gt=0.0, source="-")
-    road_timeout: float = param_field(0.1, "s", "realtime: a road sample older than this makes the plant report "
-                             "'road stale' and count road_stale_steps (it keeps stepping on the last sample)",
-                             gt=0.0, source="-")
-    min_state_subscribers: int = param_field(1, "-", "lockstep: wait for this many /sava/state subscribers before the "
-                                    "first step (controller, recorder)", ge=0, source="-")
-    start_timeout: float = param_field(30.0, "s", "give up when the peers have not connected after this long", gt=0.0,
-                              source="-")
+    command_timeout: float = param_field(
+        0.005,
+        "s",
+        "watchdog: no valid command for this long sends the valves to the fail-safe (passive) opening",
+        gt=0.0,
+        source="-",
+    )
+    road_timeout: float = param_field(
+        0.1,
+        "s",
+        "realtime: a road sample older than this makes the plant report "
+        "'road stale' and count road_stale_steps (it keeps stepping on the last sample)",
+        gt=0.0,
+        source="-",
+    )
+    min_state_subscribers: int = param_field(
+        1,
+        "-",
+        "lockstep: wait for this many /sava/state subscribers before the first step (controller, recorder)",
+        ge=0,
+        source="-",
+    )
+    start_timeout: float = param_field(
+        30.0, "s", "give up when the peers have not connected after this long", gt=0.0, source="-"
+    )
     diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
 
 
 @dataclass(frozen=True)
 class ControllerRunConfig(Validated):
     mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
-    controller: str = field(default="lyapunov", metadata={
-        "unit": "-", "doc": "lyapunov, passive, skyhook, groundhook, skyhook-continuous", "source": "-"})
-    case: str = field(default="both", metadata={
-        "unit": "-", "doc": "which SAVA is controlled: passive, seat, suspension, both", "source": "-"})
-    gains_file: str = field(default="", metadata={
-        "unit": "-", "doc": "Lyapunov gains YAML (empty: the packaged tuned gains)", "source": "-"})
-    max_state_age: float = param_field(0.005, "s", "realtime: stop commanding when the newest state is older than this",
-                              gt=0.0, source="-")
-    trigger: str = field(default="state", metadata={
-        "unit": "-", "doc": "realtime: 'state' answers each state at once (lowest latency; the plant's timer sets "
-        "the rate), 'timer' commands from the newest state on a fixed-rate wall-clock timer", "source": "-"})
-    min_subscribers: int = param_field(1, "-", "hold the first command until /sava/valve_cmd has this many "
-                                       "subscribers (plant, recorder), so a recording misses nothing", ge=0, source="-")
+    controller: str = field(
+        default="lyapunov",
+        metadata={"unit": "-", "doc": "lyapunov, passive, skyhook, groundhook, skyhook-continuous", "source": "-"},
+    )
+    case: str = field(
+        default="both",
+        metadata={"unit": "-", "doc": "which SAVA is controlled: passive, seat, suspension, both", "source": "-"},
+    )
+    gains_file: str = field(
+        default="",
+        metadata={"unit": "-", "doc": "Lyapunov gains YAML (empty: the packaged tuned gains)", "source": "-"},
+    )
+    max_state_age: float = param_field(
+        0.005, "s", "realtime: stop commanding when the newest state is older than this", gt=0.0, source="-"
+    )
+    trigger: str = field(
+        default="state",
+        metadata={
+            "unit": "-",
+            "doc": "realtime: 'state' answers each state at once (lowest latency; the plant's timer sets "
+            "the rate), 'timer' commands from the newest state on a fixed-rate wall-clock timer",
+            "source": "-",
+        },
+    )
+    min_subscribers: int = param_field(
+        1,
+        "-",
+        "hold the first command until /sava/valve_cmd has this many "
+        "subscribers (plant, recorder), so a recording misses nothing",
+        ge=0,
+        source="-",
+    )
     diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
-
 
     def _check(self) -> None:
         if self.trigger not in ("state", "timer"):
@@ -59,14 +97,21 @@ class ControllerRunConfig(Validated):
 @dataclass(frozen=True)
 class RoadRunConfig(Validated):
     mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
-    road: str = field(default="swell", metadata={
-        "unit": "-", "doc": "swell, white-noise, iso8608-A..H or csv:PATH", "source": "-"})
+    road: str = field(
+        default="swell", metadata={"unit": "-", "doc": "swell, white-noise, iso8608-A..H or csv:PATH", "source": "-"}
+    )
     speed_kmh: float = param_field(50.0, "km/h", "vehicle speed", gt=0.0, le=300.0, source="-")
     duration: float = param_field(5.0, "s", "length of random records", gt=0.0, source="-")
     seed: int = param_field(0, "-", "seed of random roads", ge=0, source="-")
     rate_hz: float = param_field(1000.0, "Hz", "publishing rate: the control rate", gt=0.0, source="-")
-    min_subscribers: int = param_field(1, "-", "hold the first sample until /sava/road has this many subscribers "
-                                       "(plant, recorder), so a recording misses nothing", ge=0, source="-")
+    min_subscribers: int = param_field(
+        1,
+        "-",
+        "hold the first sample until /sava/road has this many subscribers "
+        "(plant, recorder), so a recording misses nothing",
+        ge=0,
+        source="-",
+    )
 
     def _check(self) -> None:
         if not self.road:
@@ -75,24 +120,42 @@ class RoadRunConfig(Validated):
 
 @dataclass(frozen=True)
 class RecorderRunConfig(Validated):
-    path: str = field(default="", metadata={
-        "unit": "-", "doc": "bag directory to create (must not exist, or be empty)", "source": "-"})
-    topics: tuple[str, ...] = field(default=(), metadata={
-        "unit": "-", "doc": "topics to record (empty: every topic of the contract and every discovered topic "
-        "of a known type)", "source": "-"})
-    regex: str = field(default="", metadata={"unit": "-", "doc": "also record discovered topics matching this "
-                                                                 "regular expression", "source": "-"})
-    exclude: str = field(default="", metadata={"unit": "-", "doc": "never record topics matching this regular "
-                                                                   "expression", "source": "-"})
-    compression: str = field(default="zstd", metadata={"unit": "-", "doc": "chunk compression: zstd, lz4 or none",
-                                                       "source": "-"})
+    path: str = field(
+        default="",
+        metadata={"unit": "-", "doc": "bag directory to create (must not exist, or be empty)", "source": "-"},
+    )
+    topics: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "unit": "-",
+            "doc": "topics to record (empty: every topic of the contract and every discovered topic of a known type)",
+            "source": "-",
+        },
+    )
+    regex: str = field(
+        default="",
+        metadata={"unit": "-", "doc": "also record discovered topics matching this regular expression", "source": "-"},
+    )
+    exclude: str = field(
+        default="", metadata={"unit": "-", "doc": "never record topics matching this regular expression", "source": "-"}
+    )
+    compression: str = field(
+        default="zstd", metadata={"unit": "-", "doc": "chunk compression: zstd, lz4 or none", "source": "-"}
+    )
     split_size_mb: float = param_field(0.0, "MiB", "start a new file past this size (0: never)", ge=0.0, source="-")
-    split_duration_s: float = param_field(0.0, "s", "start a new file past this duration (0: never)", ge=0.0,
-                                          source="-")
+    split_duration_s: float = param_field(
+        0.0, "s", "start a new file past this duration (0: never)", ge=0.0, source="-"
+    )
     discovery_period: float = param_field(1.0, "s", "how often new topics are looked for", gt=0.0, source="-")
-    run_info: str = field(default="", metadata={
-        "unit": "-", "doc": "JSON description of the run (plant parameters, controller, case, road), stored in "
-        "metadata.yaml custom_data 'sava_run' so that analysis needs no guessing", "source": "-"})
+    run_info: str = field(
+        default="",
+        metadata={
+            "unit": "-",
+            "doc": "JSON description of the run (plant parameters, controller, case, road), stored in "
+            "metadata.yaml custom_data 'sava_run' so that analysis needs no guessing",
+            "source": "-",
+        },
+    )
 
     def _check(self) -> None:
         if not self.path:
@@ -108,11 +171,23 @@ class RecorderRunConfig(Validated):
 
 @dataclass(frozen=True)
 class DriverRunConfig(Validated):
-    backend: str = field(default="sim", metadata={
-        "unit": "-", "doc": "sim (rig simulator), serial (docs/hardware.md) or package.module:Class", "source": "-"})
+    backend: str = field(
+        default="sim",
+        metadata={
+            "unit": "-",
+            "doc": "sim (rig simulator), serial (docs/hardware.md) or package.module:Class",
+            "source": "-",
+        },
+    )
     rate_hz: float = param_field(1000.0, "Hz", "valve write / sample publish rate", gt=0.0, le=20_000.0, source="-")
-    command_timeout: float = param_field(0.005, "s", "watchdog: no valid command for this long sends the valves "
-                                         "to the fail-safe (passive) opening", gt=0.0, source="-")
-    reopen_period: float = param_field(1.0, "s", "after a hardware error, try to reopen the backend this often",
-                                       gt=0.0, source="-")
+    command_timeout: float = param_field(
+        0.005,
+        "s",
+        "watchdog: no valid command for this long sends the valves to the fail-safe (passive) opening",
+        gt=0.0,
+        source="-",
+    )
+    reopen_period: float = param_field(
+        1.0, "s", "after a hardware error, try to reopen the backend this often", gt=0.0, source="-"
+    )
     diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")

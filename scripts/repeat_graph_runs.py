@@ -27,9 +27,13 @@ def one_run(duration: float) -> float:
     """One recorded lockstep run; its wall time [s]. Raises GraphError as run_graph does."""
     start = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="sava_repeat_") as tmp:
-        cfg = GraphConfig(params=PlantParams(), plant=PlantRunConfig(duration=duration, min_state_subscribers=2),
-                          controller=ControllerRunConfig(), road=RoadRunConfig(duration=duration),
-                          recorder=RecorderRunConfig(path=str(Path(tmp) / "run")))
+        cfg = GraphConfig(
+            params=PlantParams(),
+            plant=PlantRunConfig(duration=duration, min_state_subscribers=2),
+            controller=ControllerRunConfig(),
+            road=RoadRunConfig(duration=duration),
+            recorder=RecorderRunConfig(path=str(Path(tmp) / "run")),
+        )
         run_graph(cfg, sink=lambda _line: None)
     return time.monotonic() - start
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Set up .venv with the test extras and run the whole test suite (lint, types, tests).
+# Set up .venv with the test extras and run the whole test suite (lint, format, types, tests).
 #   scripts/test.sh            default suite (slow tests excluded)
 #   scripts/test.sh --all      default suite, then the slow tests
 #   scripts/test.sh -- ARGS    pass ARGS to pytest instead
@@ -11,6 +11,7 @@ if [ "${1:-}" = "--all" ]; then all=1; shift; fi
 if [ "${1:-}" = "--" ]; then shift; exec .venv/bin/python -m pytest "$@"; fi
 echo "== ruff" >&2
 .venv/bin/ruff check .
+.venv/bin/ruff format --check .
 echo "== mypy (pure core)" >&2
 .venv/bin/mypy
 echo "== pytest" >&2

@@ -37,10 +37,12 @@ def launch(ros_domain: DomainLease) -> Iterator[Callable[..., Launcher]]:
     """``launch(specs, env=..., sink=...)`` starts a Launcher that is stopped at the end of the test."""
     started: list[Launcher] = []
 
-    def start(specs: Sequence[NodeSpec], env: dict[str, str] | None = None,
-              sink: Callable[[str], None] | None = None) -> Launcher:
-        graph = Launcher(specs, env=env or dict(os.environ), sink=sink or (lambda line: None), sigint_timeout=8.0,
-                         tail=200)
+    def start(
+        specs: Sequence[NodeSpec], env: dict[str, str] | None = None, sink: Callable[[str], None] | None = None
+    ) -> Launcher:
+        graph = Launcher(
+            specs, env=env or dict(os.environ), sink=sink or (lambda line: None), sigint_timeout=8.0, tail=200
+        )
         started.append(graph)
         graph.start()
         return graph

@@ -32,7 +32,10 @@ def pure_modules() -> list[str]:
 def test_core_imports_without_ros() -> None:
     mods = pure_modules()
     assert "sava_ros.sim.step" in mods and "sava_ros.models.params" in mods
-    code = BLOCKER + "\n".join(f"import {m}" for m in mods) + """
+    code = (
+        BLOCKER
+        + "\n".join(f"import {m}" for m in mods)
+        + """
 from sava_ros.models.params import PlantParams
 from sava_ros.sim.step import Plant
 pl = Plant(PlantParams())
@@ -40,6 +43,7 @@ pl.advance([5e-6, 8e-6], (0.01, 0.0))
 assert 'rclpy' not in sys.modules
 print('ok')
 """
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().endswith("ok")

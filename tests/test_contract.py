@@ -15,8 +15,12 @@ from sava_ros.sim.simulate import simulate
 def test_topic_names_are_unique_and_standard_types() -> None:
     names = [t.name for t in C.ALL_TOPICS]
     assert len(set(names)) == len(names)
-    assert {t.type.split("/")[0] for t in C.ALL_TOPICS} <= {"sensor_msgs", "rosgraph_msgs", "diagnostic_msgs",
-                                                              "std_msgs"}
+    assert {t.type.split("/")[0] for t in C.ALL_TOPICS} <= {
+        "sensor_msgs",
+        "rosgraph_msgs",
+        "diagnostic_msgs",
+        "std_msgs",
+    }
     assert C.STATE.qos.reliability == "reliable" and C.VALVE_CMD.qos.depth >= 10
 
 
@@ -38,14 +42,16 @@ def test_state_round_trip_and_content(model: str) -> None:
     assert np.array_equal(C.unpack_state(lay, msg), r.x[k])
     i = msg.names.index
     assert msg.effort[i("seat" if model == "lumped" else "human_upper")] == pytest.approx(
-        r.seat_acceleration[k], rel=1e-12)
+        r.seat_acceleration[k], rel=1e-12
+    )
     assert msg.position[i("sava_seat")] == pytest.approx(r["stroke1"][k], rel=1e-12)
     assert msg.velocity[i("sava_suspension")] == pytest.approx(r["vrel2"][k], rel=1e-12)
     assert msg.effort[i("sava_suspension")] == r["dP2"][k]
     # entries may come in any order
     perm = np.arange(len(msg.names))[::-1]
-    shuffled = C.JointArrays(tuple(msg.names[j] for j in perm), msg.position[perm], msg.velocity[perm],
-                             msg.effort[perm], 7)
+    shuffled = C.JointArrays(
+        tuple(msg.names[j] for j in perm), msg.position[perm], msg.velocity[perm], msg.effort[perm], 7
+    )
     assert np.array_equal(C.unpack_state(lay, shuffled), r.x[k])
 
 

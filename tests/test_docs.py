@@ -14,7 +14,8 @@ def test_node_parameter_table_is_current() -> None:
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert (ROOT / "docs" / "node_parameters.md").read_text() == mod.render(), (
-        "docs/node_parameters.md is stale: run .venv/bin/python scripts/gen_node_params.py")
+        "docs/node_parameters.md is stale: run .venv/bin/python scripts/gen_node_params.py"
+    )
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:
@@ -39,8 +40,10 @@ def test_example_configs_name_only_real_parameters() -> None:
     assert spec and spec.loader
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    declared = {node: {row.split("`")[1] for cls, prefix in parts for row in mod.rows(cls, prefix)} | {"use_sim_time"}
-                for _, node, parts in mod.NODES}
+    declared = {
+        node: {row.split("`")[1] for cls, prefix in parts for row in mod.rows(cls, prefix)} | {"use_sim_time"}
+        for _, node, parts in mod.NODES
+    }
     files = sorted((ROOT / "config").glob("*.yaml"))
     assert len(files) >= 3
     for path in files:

@@ -72,8 +72,7 @@ class ExperimentConfig:
 
     def road(self, road: Road) -> RoadProfile:
         options = dict(self.swell_options) if road is Road.SWELL else {}
-        return make_road(road.value, speed_kmh=self.speed_kmh, duration=self.duration(road), seed=self.seed,
-                         **options)
+        return make_road(road.value, speed_kmh=self.speed_kmh, duration=self.duration(road), seed=self.seed, **options)
 
 
 class RunKey(NamedTuple):
@@ -88,8 +87,9 @@ def run_key(model: ModelKind, road: Road, controller: str, case: Case) -> RunKey
     return RunKey(model, road, BASELINE if case is Case.PASSIVE else controller, case)
 
 
-def plan(controllers: Sequence[str], *, models: Iterable[ModelKind] = MODELS,
-         roads: Iterable[Road] = ROADS) -> list[RunKey]:
+def plan(
+    controllers: Sequence[str], *, models: Iterable[ModelKind] = MODELS, roads: Iterable[Road] = ROADS
+) -> list[RunKey]:
     """Every run of the grid, without duplicates: one baseline per model and road, then cases 2-4."""
     names = list(dict.fromkeys([PAPER_CONTROLLER, *controllers]))
     keys: list[RunKey] = []
@@ -135,9 +135,13 @@ class ExperimentResults:
         return tuple(dict.fromkeys(k.controller for k in self.runs if k.controller != BASELINE))
 
 
-def run_experiments(config: ExperimentConfig, keys: Sequence[RunKey] | None = None, *,
-                    params: Callable[[ModelKind], PlantParams] = default_params,
-                    on_run: Callable[[RunKey], None] | None = None) -> ExperimentResults:
+def run_experiments(
+    config: ExperimentConfig,
+    keys: Sequence[RunKey] | None = None,
+    *,
+    params: Callable[[ModelKind], PlantParams] = default_params,
+    on_run: Callable[[RunKey], None] | None = None,
+) -> ExperimentResults:
     """Simulate ``keys`` (default: the whole grid of ``config``); ``on_run`` is called after each run.
 
     Each road is built once (the white-noise record is the same for every case, as in the paper, so the
@@ -149,11 +153,14 @@ def run_experiments(config: ExperimentConfig, keys: Sequence[RunKey] | None = No
     runs: dict[RunKey, SimResult] = {}
     for key in keys:
         p = plant[key.model]
-        controller = make_controller(PAPER_CONTROLLER if key.controller == BASELINE else key.controller, p,
-                                     key.case)
-        runs[key] = simulate(p, roads[key.road], controller, duration=config.duration(key.road),
-                             meta={"seed": config.seed, "speed_kmh": config.speed_kmh,
-                                   "experiment_controller": key.controller})
+        controller = make_controller(PAPER_CONTROLLER if key.controller == BASELINE else key.controller, p, key.case)
+        runs[key] = simulate(
+            p,
+            roads[key.road],
+            controller,
+            duration=config.duration(key.road),
+            meta={"seed": config.seed, "speed_kmh": config.speed_kmh, "experiment_controller": key.controller},
+        )
         if on_run is not None:
             on_run(key)
     return ExperimentResults(config=config, runs=runs)

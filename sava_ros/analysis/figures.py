@@ -44,8 +44,9 @@ def _axes(title: str) -> tuple[Figure, Axes]:
     return fig, ax
 
 
-def time_response_figure(runs: Mapping[Case, SimResult], column: str, *, title: str, ylabel: str,
-                         window: tuple[float, float] | None = None) -> Figure:
+def time_response_figure(
+    runs: Mapping[Case, SimResult], column: str, *, title: str, ylabel: str, window: tuple[float, float] | None = None
+) -> Figure:
     """Time response of ``column`` for every case (Figs. 5, 6, 12, 13); ``ylabel`` includes the unit."""
     fig, ax = _axes(title)
     for case, r in runs.items():
@@ -58,8 +59,9 @@ def time_response_figure(runs: Mapping[Case, SimResult], column: str, *, title: 
     return fig
 
 
-def transmissibility_figure(transfers: Mapping[Case, Transfer], *, title: str, ylabel: str,
-                            band: tuple[float, float]) -> Figure:
+def transmissibility_figure(
+    transfers: Mapping[Case, Transfer], *, title: str, ylabel: str, band: tuple[float, float]
+) -> Figure:
     """|H(f)| from road velocity for every case on log-log axes, the analysis band shaded
     (Figs. 8-10, 14, 15)."""
     fig, ax = _axes(title)

@@ -85,9 +85,7 @@ def get_weighting(weighting: str | Weighting) -> Weighting:
     try:
         return WEIGHTINGS[weighting]
     except KeyError:
-        raise ParameterError(
-            "weighting", f"unknown weighting {weighting!r}; valid: {', '.join(WEIGHTINGS)}"
-        ) from None
+        raise ParameterError("weighting", f"unknown weighting {weighting!r}; valid: {', '.join(WEIGHTINGS)}") from None
 
 
 def _sections(w: Weighting, omega: Callable[[float], float]) -> list[Poly]:
@@ -138,8 +136,7 @@ def digital_sos(fs: float, weighting: str | Weighting = "Wk") -> FloatArray:
         return 2.0 * fs * math.tan(math.pi * f / fs) if math.isfinite(f) else math.inf
 
     sos = [
-        signal.tf2sos(*signal.bilinear(np.asarray(num), np.asarray(den), fs))
-        for num, den in _sections(w, prewarped)
+        signal.tf2sos(*signal.bilinear(np.asarray(num), np.asarray(den), fs)) for num, den in _sections(w, prewarped)
     ]
     out = np.vstack(sos).astype(np.float64)
     out[0, :3] *= w.gain

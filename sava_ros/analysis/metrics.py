@@ -106,8 +106,9 @@ def window_mask(result: SimResult, window: tuple[float, float]) -> NDArray[np.bo
     rel = t - t[0]
     mask = (rel >= window[0]) & (rel <= window[1])
     if not np.any(mask):
-        raise ParameterError("window", f"no samples of the result in [{window[0]}, {window[1]}] s "
-                                       "after its first sample")
+        raise ParameterError(
+            "window", f"no samples of the result in [{window[0]}, {window[1]}] s after its first sample"
+        )
     return mask
 
 
@@ -128,8 +129,9 @@ def nperseg_for(fs: float, resolution_hz: float, n: int) -> int:
     return int(min(target, 2 ** int(math.log2(n))))
 
 
-def transfer(result: SimResult, output: str, *, resolution_hz: float = MetricSettings.resolution_hz,
-             input_: str = ROAD_VELOCITY) -> Transfer:
+def transfer(
+    result: SimResult, output: str, *, resolution_hz: float = MetricSettings.resolution_hz, input_: str = ROAD_VELOCITY
+) -> Transfer:
     """H1 estimate from ``input_`` (default road velocity) to ``output`` (Figs. 8-10, 14, 15)."""
     fs = sample_rate(result)
     x = np.asarray(result[input_], dtype=np.float64)
@@ -142,8 +144,9 @@ def transfer_metric(tr: Transfer, band: tuple[float, float]) -> PeakRms:
     return band_peak_rms(tr.f, tr.magnitude, band[0], band[1])
 
 
-def velocity_psd(result: SimResult, *, resolution_hz: float = MetricSettings.resolution_hz,
-                 column: str = ROAD_VELOCITY) -> tuple[FloatArray, FloatArray]:
+def velocity_psd(
+    result: SimResult, *, resolution_hz: float = MetricSettings.resolution_hz, column: str = ROAD_VELOCITY
+) -> tuple[FloatArray, FloatArray]:
     """One-sided Welch PSD [(m/s)^2/Hz] of the road velocity (the content of the paper's Fig. 7)."""
     from scipy import signal
 
@@ -199,8 +202,11 @@ def compute_table(spec: TableSpec, runs: Mapping[Case, SimResult], settings: Met
     base = values[Case.PASSIVE]
     rows = tuple(TableRow(c, values[c], reduction(values[c], base), spec.paper.get(c.number)) for c in Case)
     base_run = runs[Case.PASSIVE]
-    unit = base_run.units(spec.column) if spec.kind is Kind.TIME else \
-        f"{base_run.units(spec.column)} / ({base_run.units(ROAD_VELOCITY)})"
+    unit = (
+        base_run.units(spec.column)
+        if spec.kind is Kind.TIME
+        else f"{base_run.units(spec.column)} / ({base_run.units(ROAD_VELOCITY)})"
+    )
     return TableResult(spec=spec, rows=rows, unit=unit)
 
 

@@ -28,8 +28,7 @@ class Outcome:
     """Wall-clock time [s] of the whole reproduction."""
 
 
-def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False,
-              sensitivity: bool = True) -> Outcome:
+def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False, sensitivity: bool = True) -> Outcome:
     """Run the grid (and the sensitivity variants) and write report.md, results.json and the figures."""
     start = time.perf_counter()
     out = prepare_out(out)

@@ -184,16 +184,24 @@ def infer_case(result: SimResult) -> Case:
     case that holds it passive commands) is not controlled."""
     passive = hyd.passive_areas(result.params)
     seat, suspension = (bool(np.any(result.cmd[:, i] != passive[i])) for i in range(2))
-    return {(False, False): Case.PASSIVE, (True, False): Case.SEAT, (False, True): Case.SUSPENSION,
-            (True, True): Case.BOTH}[(seat, suspension)]
+    return {
+        (False, False): Case.PASSIVE,
+        (True, False): Case.SEAT,
+        (False, True): Case.SUSPENSION,
+        (True, True): Case.BOTH,
+    }[(seat, suspension)]
 
 
 def joint_arrays_of(msg: Any) -> JointArrays:
     """Contract arrays of a decoded ``sensor_msgs/JointState`` (mcap_ros2 dynamic message)."""
     stamp = msg.header.stamp
-    return JointArrays(tuple(msg.name), np.asarray(msg.position, dtype=np.float64),
-                       np.asarray(msg.velocity, dtype=np.float64), np.asarray(msg.effort, dtype=np.float64),
-                       int(stamp.sec) * NS_PER_S + int(stamp.nanosec))
+    return JointArrays(
+        tuple(msg.name),
+        np.asarray(msg.position, dtype=np.float64),
+        np.asarray(msg.velocity, dtype=np.float64),
+        np.asarray(msg.effort, dtype=np.float64),
+        int(stamp.sec) * NS_PER_S + int(stamp.nanosec),
+    )
 
 
 @dataclass
@@ -228,8 +236,10 @@ def _collect(path: Path) -> _Stream:
             if undecodable == 1:
                 out.warnings.append(f"skipped an undecodable message: {err}")
         except (KeyError, ValueError, IndexError) as err:
-            out.warnings.append(f"skipped a {message.topic} message at log time {message.log_time_ns} that does "
-                                f"not follow the contract: {err!r}")
+            out.warnings.append(
+                f"skipped a {message.topic} message at log time {message.log_time_ns} that does "
+                f"not follow the contract: {err!r}"
+            )
     if undecodable > 1:
         out.warnings.append(f"{undecodable} messages in all did not decode")
     if bag.problems:
@@ -265,9 +275,12 @@ def _take_diagnostics(out: _Stream, msg: Any) -> None:
     for status in msg.status:
         level = status.level
         out.diagnostics[status.name] = NodeDiagnostics(
-            status.name, int.from_bytes(level, "little") if isinstance(level, bytes) else int(level),
-            status.message, int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec),
-            {kv.key: kv.value for kv in status.values})
+            status.name,
+            int.from_bytes(level, "little") if isinstance(level, bytes) else int(level),
+            status.message,
+            int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec),
+            {kv.key: kv.value for kv in status.values},
+        )
 
 
 def _topic_timing(topic: str, log_ns: list[int]) -> TopicTiming:
@@ -276,8 +289,14 @@ def _topic_timing(topic: str, log_ns: list[int]) -> TopicTiming:
     span = s_from_ns(int(times[-1] - times[0])) if times.size else 0.0
     median = float(np.median(intervals)) if intervals.size else 0.0
     gaps = int(np.count_nonzero(intervals > GAP_FACTOR * median)) if median > 0 else 0
-    return TopicTiming(topic, int(times.size), span, (times.size - 1) / span if span > 0 else float("nan"),
-                       Percentiles.of_ns(intervals), gaps)
+    return TopicTiming(
+        topic,
+        int(times.size),
+        span,
+        (times.size - 1) / span if span > 0 else float("nan"),
+        Percentiles.of_ns(intervals),
+        gaps,
+    )
 
 
 def recorded_params(path: Path) -> PlantParams | None:
@@ -301,8 +320,10 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     stream = _collect(path)
     if not stream.states:
         detail = f" ({stream.warnings[0]})" if stream.warnings else ""
-        raise RecordedRunError(f"bag {path} holds no readable {STATE.name} messages{detail}; record the graph "
-                               "with the recorder node (sava-recorder) to analyse it")
+        raise RecordedRunError(
+            f"bag {path} holds no readable {STATE.name} messages{detail}; record the graph "
+            "with the recorder node (sava-recorder) to analyse it"
+        )
     names = stream.states[0][0].names
     if params is None:
         params = recorded_params(path) or PlantParams.default(infer_model(names))
@@ -317,9 +338,10 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     try:
         x = np.array([unpack_state(layout, arrays) for arrays, _, _ in states])
     except KeyError as err:
-        raise RecordedRunError(f"the {STATE.name} of bag {path} has no entry {err} of the {params.model.value} "
-                               f"model (entries: {', '.join(names)}); pass the parameters of the recorded plant"
-                               ) from None
+        raise RecordedRunError(
+            f"the {STATE.name} of bag {path} has no entry {err} of the {params.model.value} "
+            f"model (entries: {', '.join(names)}); pass the parameters of the recorded plant"
+        ) from None
     stamps = np.array([a.stamp_ns for a, _, _ in states], dtype=np.int64)
     state_log = np.array([lg for _, lg, _ in states], dtype=np.int64)
     state_pub = np.array([p for _, _, p in states], dtype=np.int64)
@@ -383,16 +405,26 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
         wall_span_s=s_from_ns(int(state_log.max() - state_log.min())),
     )
     t = np.array([s_from_ns(int(s)) for s in stamps])  # int / int: exact rounding even for epoch stamps
-    result = SimResult(params=params, t=t, x=x, cmd=cmd, road=road,
-                       meta={"source": "bag", "bag": str(path), "mode": timing.mode})
+    result = SimResult(
+        params=params, t=t, x=x, cmd=cmd, road=road, meta={"source": "bag", "bag": str(path), "mode": timing.mode}
+    )
     result = dataclasses.replace(result, meta={**result.meta, "case": infer_case(result).value})
     plant = stream.diagnostics.get("sava/plant")
     stale = int(plant.values.get("road_stale_steps", "0")) if plant is not None else 0
     if stale:
-        stream.warnings.append(f"the plant stepped {stale} periods on a stale road sample (no {ROAD.name} within "
-                               "its road_timeout: the road node fell behind or died); those periods did not see "
-                               "the road profile")
+        stream.warnings.append(
+            f"the plant stepped {stale} periods on a stale road sample (no {ROAD.name} within "
+            "its road_timeout: the road node fell behind or died); those periods did not see "
+            "the road profile"
+        )
     for text in stream.warnings:
         warnings.warn(f"bag {path}: {text}", RecordedRunWarning, stacklevel=2)
-    return RecordedRun(path=path, result=result, timing=timing, diagnostics=dict(stream.diagnostics),
-                       stamps_ns=stamps, answered=answered, warnings=tuple(stream.warnings))
+    return RecordedRun(
+        path=path,
+        result=result,
+        timing=timing,
+        diagnostics=dict(stream.diagnostics),
+        stamps_ns=stamps,
+        answered=answered,
+        warnings=tuple(stream.warnings),
+    )

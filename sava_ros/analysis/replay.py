@@ -95,30 +95,54 @@ def analysis_view(run: RecordedRun) -> SimResult:
     if run.timing.mode == "lockstep":
         return run.result
     if run.timing.missing_periods:
-        raise SavaError(f"bag {run.path}: {run.timing.missing_periods} control periods are missing from the "
-                        "realtime recording, so it is not uniformly sampled and the spectra and comfort filters "
-                        "cannot use it")
+        raise SavaError(
+            f"bag {run.path}: {run.timing.missing_periods} control periods are missing from the "
+            "realtime recording, so it is not uniformly sampled and the spectra and comfort filters "
+            "cannot use it"
+        )
     n = len(run.result.t)
     return dataclasses.replace(run.result, t=np.arange(n) * run.result.params.integration.dt)
 
 
-def run_metrics(run: RecordedRun, config: ExperimentConfig, *, road: Road | None = None,
-                case: Case | None = None, controller: str = "lyapunov") -> RunMetrics:
+def run_metrics(
+    run: RecordedRun,
+    config: ExperimentConfig,
+    *,
+    road: Road | None = None,
+    case: Case | None = None,
+    controller: str = "lyapunov",
+) -> RunMetrics:
     view = analysis_view(run)
     road = infer_road(view) if road is None else road
     window = config.metrics.window if road is Road.SWELL else None
     column = SEAT_COLUMN[view.params.model]
     return RunMetrics(
-        run=run, view=view, model=view.params.model, road=road, case=run.case if case is None else case,
-        controller=controller, window=window, seat_column=column, seat=time_metric(view, column, window),
-        comfort=comfort(view, column, window), stroke_usage=view.stroke_usage(), switching=switching_rate(view),
-        tyre_rms=tyre_force_rms(view, window), command_excess=command_excess(view),
-        offset=stroke_offset(view, second_half(view)))
+        run=run,
+        view=view,
+        model=view.params.model,
+        road=road,
+        case=run.case if case is None else case,
+        controller=controller,
+        window=window,
+        seat_column=column,
+        seat=time_metric(view, column, window),
+        comfort=comfort(view, column, window),
+        stroke_usage=view.stroke_usage(),
+        switching=switching_rate(view),
+        tyre_rms=tyre_force_rms(view, window),
+        command_excess=command_excess(view),
+        offset=stroke_offset(view, second_half(view)),
+    )
 
 
-def analyze(runs: Sequence[RecordedRun], *, config: ExperimentConfig | None = None,
-            cases: Sequence[Case] | None = None, road: Road | None = None,
-            controller: str = "lyapunov") -> Analysis:
+def analyze(
+    runs: Sequence[RecordedRun],
+    *,
+    config: ExperimentConfig | None = None,
+    cases: Sequence[Case] | None = None,
+    road: Road | None = None,
+    controller: str = "lyapunov",
+) -> Analysis:
     """Metrics of every run and, for each model and road recorded in all four cases, the comparison.
 
     ``cases`` (one per run) overrides the cases read from the commands; ``road`` the road read from the
@@ -127,21 +151,24 @@ def analyze(runs: Sequence[RecordedRun], *, config: ExperimentConfig | None = No
     if cases is not None and len(cases) != len(runs):
         raise SavaError(f"--cases gives {len(cases)} case(s) for {len(runs)} bag(s); give one per bag")
     config = config or ExperimentConfig(controllers=(controller,))
-    metrics = [run_metrics(r, config, road=road, case=None if cases is None else cases[i], controller=controller)
-               for i, r in enumerate(runs)]
+    metrics = [
+        run_metrics(r, config, road=road, case=None if cases is None else cases[i], controller=controller)
+        for i, r in enumerate(runs)
+    ]
     keyed: dict[RunKey, RunMetrics] = {}
     for m in metrics:
         key = RunKey(m.model, m.road, BASELINE if m.case is Case.PASSIVE else controller, m.case)
         if key in keyed:
-            raise SavaError(f"bags {keyed[key].run.path} and {m.run.path} are both {m.model.value} {m.road.value} "
-                            f"case {m.case.number}; give each bag its case with --cases")
+            raise SavaError(
+                f"bags {keyed[key].run.path} and {m.run.path} are both {m.model.value} {m.road.value} "
+                f"case {m.case.number}; give each bag its case with --cases"
+            )
         keyed[key] = m
     groups: dict[tuple[ModelKind, Road], set[Case]] = {}
     for key in keyed:
         groups.setdefault((key.model, key.road), set()).add(key.case)
     complete = {g for g, c in groups.items() if len(c) == len(Case)}
-    incomplete = tuple((g[0], g[1], tuple(c for c in Case if c in cs)) for g, cs in groups.items()
-                       if g not in complete)
+    incomplete = tuple((g[0], g[1], tuple(c for c in Case if c in cs)) for g, cs in groups.items() if g not in complete)
     rep = None
     if complete:
         res = ExperimentResults(config, {k: m.view for k, m in keyed.items() if (k.model, k.road) in complete})

@@ -45,21 +45,60 @@ def run_name(m: RunMetrics) -> str:
 
 
 def runs_table(a: Analysis) -> str:
-    rows = [[run_name(m), m.model.value, m.road.value, str(m.case.number), m.run.timing.mode,
-             str(len(m.view.t)), f"{m.view.t[-1] - m.view.t[0]:.3f}", str(len(m.run.warnings))] for m in a.runs]
-    return T.markdown_table(["bag", "model", "road", "case", "mode", "states", "duration [s]", "warnings"], rows,
-                            numeric_from=5)
+    rows = [
+        [
+            run_name(m),
+            m.model.value,
+            m.road.value,
+            str(m.case.number),
+            m.run.timing.mode,
+            str(len(m.view.t)),
+            f"{m.view.t[-1] - m.view.t[0]:.3f}",
+            str(len(m.run.warnings)),
+        ]
+        for m in a.runs
+    ]
+    return T.markdown_table(
+        ["bag", "model", "road", "case", "mode", "states", "duration [s]", "warnings"], rows, numeric_from=5
+    )
 
 
 def metrics_table(a: Analysis) -> str:
-    rows = [[run_name(m), m.seat_column, f"{m.seat.peak:.4g}", f"{m.seat.rms:.4g}", f"{m.comfort.wk_rms:.4f}",
-             f"{m.comfort.vdv:.4f}", f"{m.stroke_usage[0]:.2f}{' (!)' if m.stroke_usage[0] > 1 else ''}",
-             f"{m.stroke_usage[1]:.2f}{' (!)' if m.stroke_usage[1] > 1 else ''}", f"{m.switching[0]:.1f}",
-             f"{m.switching[1]:.1f}", f"{m.tyre_rms:.4g}", f"{m.command_excess:.3g}",
-             f"{1e3 * m.offset.stroke[0]:+.2f}", f"{1e3 * m.offset.stroke[1]:+.2f}"] for m in a.runs]
-    header = ["bag", "seat signal", "peak [m/s^2]", "RMS [m/s^2]", "Wk RMS [m/s^2]", "VDV [m/s^1.75]",
-              "stroke use seat", "stroke use susp.", "switches/s seat", "switches/s susp.", "tyre-force RMS [N]",
-              "command excess [A_vmax]", "offset seat [mm]", "offset susp. [mm]"]
+    rows = [
+        [
+            run_name(m),
+            m.seat_column,
+            f"{m.seat.peak:.4g}",
+            f"{m.seat.rms:.4g}",
+            f"{m.comfort.wk_rms:.4f}",
+            f"{m.comfort.vdv:.4f}",
+            f"{m.stroke_usage[0]:.2f}{' (!)' if m.stroke_usage[0] > 1 else ''}",
+            f"{m.stroke_usage[1]:.2f}{' (!)' if m.stroke_usage[1] > 1 else ''}",
+            f"{m.switching[0]:.1f}",
+            f"{m.switching[1]:.1f}",
+            f"{m.tyre_rms:.4g}",
+            f"{m.command_excess:.3g}",
+            f"{1e3 * m.offset.stroke[0]:+.2f}",
+            f"{1e3 * m.offset.stroke[1]:+.2f}",
+        ]
+        for m in a.runs
+    ]
+    header = [
+        "bag",
+        "seat signal",
+        "peak [m/s^2]",
+        "RMS [m/s^2]",
+        "Wk RMS [m/s^2]",
+        "VDV [m/s^1.75]",
+        "stroke use seat",
+        "stroke use susp.",
+        "switches/s seat",
+        "switches/s susp.",
+        "tyre-force RMS [N]",
+        "command excess [A_vmax]",
+        "offset seat [mm]",
+        "offset susp. [mm]",
+    ]
     return T.markdown_table(header, rows, numeric_from=2)
 
 
@@ -69,54 +108,106 @@ def timing_table(a: Analysis) -> str:
         tm = m.run.timing
         state = tm.topics.get("/sava/state")
         stamp = tm.latency.get("stamp")
-        rows.append([run_name(m), _ms(tm.latency["log"]), _ms(tm.latency["publish"]),
-                     "—" if stamp is None else _ms(stamp), _num(state.rate_hz, ".1f") if state else "—",
-                     _num(tm.realtime_factor, ".2f"), str(state.gaps if state else 0), str(tm.missing_periods),
-                     str(tm.unanswered_states), str(tm.repeated_answers), str(tm.orphan_commands),
-                     str(tm.road_fallbacks)])
-    header = ["bag", "latency by log time p50/p99/max [ms]", "by publish time [ms]", "receipt - stamp [ms]",
-              "state rate [Hz]", "sim s per wall s", "state gaps", "missing periods", "unanswered states",
-              "repeated answers", "orphan commands", "road fallbacks"]
+        rows.append(
+            [
+                run_name(m),
+                _ms(tm.latency["log"]),
+                _ms(tm.latency["publish"]),
+                "—" if stamp is None else _ms(stamp),
+                _num(state.rate_hz, ".1f") if state else "—",
+                _num(tm.realtime_factor, ".2f"),
+                str(state.gaps if state else 0),
+                str(tm.missing_periods),
+                str(tm.unanswered_states),
+                str(tm.repeated_answers),
+                str(tm.orphan_commands),
+                str(tm.road_fallbacks),
+            ]
+        )
+    header = [
+        "bag",
+        "latency by log time p50/p99/max [ms]",
+        "by publish time [ms]",
+        "receipt - stamp [ms]",
+        "state rate [Hz]",
+        "sim s per wall s",
+        "state gaps",
+        "missing periods",
+        "unanswered states",
+        "repeated answers",
+        "orphan commands",
+        "road fallbacks",
+    ]
     return T.markdown_table(header, rows, numeric_from=1)
 
 
 def topics_table(m: RunMetrics) -> str:
-    rows = [[t.topic, str(t.count), _num(t.rate_hz, ".1f"), _num(t.span_s, ".3f"), _ms(t.interval), str(t.gaps)]
-            for t in sorted(m.run.timing.topics.values(), key=lambda t: t.topic)]
-    return T.markdown_table(["topic", "messages", "rate [Hz]", "span [s]", "interval p50/p99/max [ms]", "gaps"],
-                            rows)
+    rows = [
+        [t.topic, str(t.count), _num(t.rate_hz, ".1f"), _num(t.span_s, ".3f"), _ms(t.interval), str(t.gaps)]
+        for t in sorted(m.run.timing.topics.values(), key=lambda t: t.topic)
+    ]
+    return T.markdown_table(["topic", "messages", "rate [Hz]", "span [s]", "interval p50/p99/max [ms]", "gaps"], rows)
 
 
 def diagnostics_lines(m: RunMetrics) -> list[str]:
     if not m.run.diagnostics:
         return ["- no /diagnostics recorded"]
-    return [f"- `{d.name}` level {d.level} \"{d.message}\": " + ", ".join(f"{k}={v}" for k, v in d.values.items())
-            for d in sorted(m.run.diagnostics.values(), key=lambda d: d.name)]
+    return [
+        f'- `{d.name}` level {d.level} "{d.message}": ' + ", ".join(f"{k}={v}" for k, v in d.values.items())
+        for d in sorted(m.run.diagnostics.values(), key=lambda d: d.name)
+    ]
 
 
 def report_markdown(a: Analysis) -> str:
-    md = ["# sava analyze: recorded graph runs", "",
-          "Metrics as in `sava reproduce` (docs/experiments.md): seat acceleration (TEST 1 a_a, TEST 2 a_h) peak "
-          f"and RMS over the swell window {a.config.metrics.window[0]:g}-{a.config.metrics.window[1]:g} s after "
-          "the first state (random roads: the whole run), ISO 2631-1 Wk RMS and VDV, stroke usage = peak |stroke| "
-          "/ half stroke ((!) exceeds the rattle space), valve switches per second, static stroke offset over the "
-          "second half. Timing from the bag: log time = recorder receipt, publish time = the sender's.", "",
-          "## Runs", "", runs_table(a), "", "## Per-run metrics", "", metrics_table(a), "",
-          "## Timing: state -> valve command latency, rates and gaps", "", timing_table(a), ""]
+    md = [
+        "# sava analyze: recorded graph runs",
+        "",
+        "Metrics as in `sava reproduce` (docs/experiments.md): seat acceleration (TEST 1 a_a, TEST 2 a_h) peak "
+        f"and RMS over the swell window {a.config.metrics.window[0]:g}-{a.config.metrics.window[1]:g} s after "
+        "the first state (random roads: the whole run), ISO 2631-1 Wk RMS and VDV, stroke usage = peak |stroke| "
+        "/ half stroke ((!) exceeds the rattle space), valve switches per second, static stroke offset over the "
+        "second half. Timing from the bag: log time = recorder receipt, publish time = the sender's.",
+        "",
+        "## Runs",
+        "",
+        runs_table(a),
+        "",
+        "## Per-run metrics",
+        "",
+        metrics_table(a),
+        "",
+        "## Timing: state -> valve command latency, rates and gaps",
+        "",
+        timing_table(a),
+        "",
+    ]
     for m in a.runs:
-        md += [f"### {run_name(m)}: topics and last diagnostics", "", topics_table(m), "", *diagnostics_lines(m),
-               ""]
+        md += [f"### {run_name(m)}: topics and last diagnostics", "", topics_table(m), "", *diagnostics_lines(m), ""]
     rep = a.reproduction
     if rep is not None:
-        md += ["## Comparison with case 1 (percent reduction, 100 (1 - case / case 1))", "",
-               T.summary_table(rep.tables), ""]
+        md += [
+            "## Comparison with case 1 (percent reduction, 100 (1 - case / case 1))",
+            "",
+            T.summary_table(rep.tables),
+            "",
+        ]
         for n, t in rep.tables.items():
             md += [f"### Table {n}: {t.spec.title}", "", T.paper_table(t), ""]
-        md += ["## Ride comfort (ISO 2631-1)", "", T.comfort_table(rep.comfort), "",
-               "## Controller comparison", "", T.controller_table(rep.controllers), ""]
+        md += [
+            "## Ride comfort (ISO 2631-1)",
+            "",
+            T.comfort_table(rep.comfort),
+            "",
+            "## Controller comparison",
+            "",
+            T.controller_table(rep.controllers),
+            "",
+        ]
     for model, road, cases in a.incomplete:
-        md.append(f"- no comparison for {model.value} {road.value}: recorded case(s) "
-                  f"{', '.join(str(c.number) for c in cases)}; the tables need all four")
+        md.append(
+            f"- no comparison for {model.value} {road.value}: recorded case(s) "
+            f"{', '.join(str(c.number) for c in cases)}; the tables need all four"
+        )
     warned = [(m, w) for m in a.runs for w in m.run.warnings]
     if warned:
         md += ["", "## Warnings", "", *[f"- {run_name(m)}: {w}" for m, w in warned]]
@@ -133,21 +224,44 @@ def results(a: Analysis) -> dict[str, Any]:
     runs = []
     for m in a.runs:
         tm = m.run.timing
-        runs.append({
-            "bag": str(m.run.path), "model": m.model.value, "road": m.road.value, "case": m.case.number,
-            "mode": tm.mode, "states": len(m.view.t), "seat_column": m.seat_column,
-            "seat_peak": m.seat.peak, "seat_rms": m.seat.rms, "wk_rms": m.comfort.wk_rms, "vdv": m.comfort.vdv,
-            "stroke_usage": list(m.stroke_usage), "switching_rate": list(m.switching), "tyre_rms": m.tyre_rms,
-            "command_excess": m.command_excess, "stroke_offset_m": list(m.offset.stroke),
-            "timing": {"latency": {k: pct(v) for k, v in tm.latency.items()}, "counts": dict(tm.counts),
-                       "rates_hz": {k: v.rate_hz for k, v in tm.topics.items()},
-                       "gaps": {k: v.gaps for k, v in tm.topics.items()}, "period_s": tm.period_s,
-                       "missing_periods": tm.missing_periods, "unanswered_states": tm.unanswered_states,
-                       "repeated_answers": tm.repeated_answers, "orphan_commands": tm.orphan_commands,
-                       "road_fallbacks": tm.road_fallbacks, "realtime_factor": tm.realtime_factor},
-            "diagnostics": {d.name: {"level": d.level, "message": d.message, "values": dict(d.values)}
-                            for d in m.run.diagnostics.values()},
-            "warnings": list(m.run.warnings)})
+        runs.append(
+            {
+                "bag": str(m.run.path),
+                "model": m.model.value,
+                "road": m.road.value,
+                "case": m.case.number,
+                "mode": tm.mode,
+                "states": len(m.view.t),
+                "seat_column": m.seat_column,
+                "seat_peak": m.seat.peak,
+                "seat_rms": m.seat.rms,
+                "wk_rms": m.comfort.wk_rms,
+                "vdv": m.comfort.vdv,
+                "stroke_usage": list(m.stroke_usage),
+                "switching_rate": list(m.switching),
+                "tyre_rms": m.tyre_rms,
+                "command_excess": m.command_excess,
+                "stroke_offset_m": list(m.offset.stroke),
+                "timing": {
+                    "latency": {k: pct(v) for k, v in tm.latency.items()},
+                    "counts": dict(tm.counts),
+                    "rates_hz": {k: v.rate_hz for k, v in tm.topics.items()},
+                    "gaps": {k: v.gaps for k, v in tm.topics.items()},
+                    "period_s": tm.period_s,
+                    "missing_periods": tm.missing_periods,
+                    "unanswered_states": tm.unanswered_states,
+                    "repeated_answers": tm.repeated_answers,
+                    "orphan_commands": tm.orphan_commands,
+                    "road_fallbacks": tm.road_fallbacks,
+                    "realtime_factor": tm.realtime_factor,
+                },
+                "diagnostics": {
+                    d.name: {"level": d.level, "message": d.message, "values": dict(d.values)}
+                    for d in m.run.diagnostics.values()
+                },
+                "warnings": list(m.run.warnings),
+            }
+        )
     out: dict[str, Any] = {"runs": runs}
     if a.reproduction is not None:
         out.update(results_json(a.reproduction))
@@ -178,13 +292,20 @@ def run_figures(m: RunMetrics, settings: MetricSettings) -> dict[str, Any]:
     figs = {}
     for column in (m.seat_column, *RUN_COLUMNS):
         figs[f"{stem}_{column}.png"] = F.time_response_figure(
-            runs, column, window=m.window, ylabel=f"{column} [{m.view.units(column)}]",
-            title=f"{stem}: {column} ({m.model.value}, {m.road.value}, case {m.case.number})")
+            runs,
+            column,
+            window=m.window,
+            ylabel=f"{column} [{m.view.units(column)}]",
+            title=f"{stem}: {column} ({m.model.value}, {m.road.value}, case {m.case.number})",
+        )
     if m.road is Road.WHITE_NOISE:
         tr = transfer(m.view, m.seat_column, resolution_hz=settings.resolution_hz)
         figs[f"{stem}_{m.seat_column}_transmissibility.png"] = F.transmissibility_figure(
-            {m.case: tr}, band=settings.band, ylabel=f"|{m.seat_column} / v_d| [{tr.unit}]",
-            title=f"{stem}: {m.seat_column} per road velocity (H1)")
+            {m.case: tr},
+            band=settings.band,
+            ylabel=f"|{m.seat_column} / v_d| [{tr.unit}]",
+            title=f"{stem}: {m.seat_column} per road velocity (H1)",
+        )
     return figs
 
 

@@ -170,19 +170,26 @@ def controller_rows(res: ExperimentResults) -> tuple[ControllerRow, ...]:
             for name in res.controllers:
                 for case in CONTROLLED_CASES:
                     r = res.get(model, road, name, case)
-                    rows.append(ControllerRow(
-                        model, road, name, case,
-                        seat_reduction=reduction(time_metric(r, column, window), base_seat),
-                        comfort=comfort(r, column, window),
-                        tyre_change=-percent_reduction(tyre_force_rms(r, window), base_tyre),
-                        stroke_usage=r.stroke_usage(),
-                        switching=switching_rate(r),
-                        offset=stroke_offset(r, second_half(r))))
+                    rows.append(
+                        ControllerRow(
+                            model,
+                            road,
+                            name,
+                            case,
+                            seat_reduction=reduction(time_metric(r, column, window), base_seat),
+                            comfort=comfort(r, column, window),
+                            tyre_change=-percent_reduction(tyre_force_rms(r, window), base_tyre),
+                            stroke_usage=r.stroke_usage(),
+                            switching=switching_rate(r),
+                            offset=stroke_offset(r, second_half(r)),
+                        )
+                    )
     return tuple(rows)
 
 
-def differences(tables: dict[int, TableResult], sensitivity: Sequence[SensitivityResult],
-                res: ExperimentResults) -> tuple[Difference, ...]:
+def differences(
+    tables: dict[int, TableResult], sensitivity: Sequence[SensitivityResult], res: ExperimentResults
+) -> tuple[Difference, ...]:
     """Every cell more than DIFFERENCE_POINTS from the paper, with its spread over the variants."""
     out = []
     for number, table in tables.items():
@@ -194,16 +201,28 @@ def differences(tables: dict[int, TableResult], sensitivity: Sequence[Sensitivit
                     continue
                 feasible = [s for s in sensitivity if s.error is None and number in s.tables]
                 candidates = [("nominal", ours[j])] + [
-                    (s.variant.name, s.tables[number][case_number][j]) for s in feasible
-                    if s.variant.name != SEED_VARIANT]
-                seed = [s.tables[number][case_number][j] - ours[j] for s in feasible
-                        if s.variant.name == SEED_VARIANT]
+                    (s.variant.name, s.tables[number][case_number][j])
+                    for s in feasible
+                    if s.variant.name != SEED_VARIANT
+                ]
+                seed = [s.tables[number][case_number][j] - ours[j] for s in feasible if s.variant.name == SEED_VARIANT]
                 values = [v for _, v in candidates]
                 closest = min(candidates, key=lambda nv: abs(nv[1] - paper[j]))
                 run = res.get(spec.model, spec.road, PAPER_CONTROLLER, parse_case(case_number))
-                out.append(Difference(number, case_number, column, ours[j], float(paper[j]),
-                                      (min(values), max(values)), closest, switching_rate(run),
-                                      seed[0] if seed else None, stroke_offset(run, second_half(run))))
+                out.append(
+                    Difference(
+                        number,
+                        case_number,
+                        column,
+                        ours[j],
+                        float(paper[j]),
+                        (min(values), max(values)),
+                        closest,
+                        switching_rate(run),
+                        seed[0] if seed else None,
+                        stroke_offset(run, second_half(run)),
+                    )
+                )
     return tuple(out)
 
 
@@ -235,20 +254,30 @@ def summarise_groups(res: ExperimentResults, controller: str = PAPER_CONTROLLER)
                     columns.append(TYRE_FORCE)
                     psd = velocity_psd(cases[Case.PASSIVE], resolution_hz=cfg.metrics.resolution_hz)
                 for column in columns:
-                    transfers[(model, column)] = {c: transfer(r, column, resolution_hz=cfg.metrics.resolution_hz)
-                                                  for c, r in cases.items()}
+                    transfers[(model, column)] = {
+                        c: transfer(r, column, resolution_hz=cfg.metrics.resolution_hz) for c, r in cases.items()
+                    }
             comfort_all += comfort_rows(group)
             controllers_all += controller_rows(group)
     rattle = tuple((k, r.stroke_usage()) for k, r in res.runs.items() if max(r.stroke_usage()) > 1.0)
-    return Reproduction(config=cfg, tables=dict(sorted(tables.items())), transfers=transfers, road_psd=psd,
-                        swell_runs=swell, comfort=tuple(comfort_all), controllers=tuple(controllers_all),
-                        rattle=rattle, max_command_excess=max(command_excess(r) for r in res.runs.values()),
-                        sensitivity=(), differences=())
+    return Reproduction(
+        config=cfg,
+        tables=dict(sorted(tables.items())),
+        transfers=transfers,
+        road_psd=psd,
+        swell_runs=swell,
+        comfort=tuple(comfort_all),
+        controllers=tuple(controllers_all),
+        rattle=rattle,
+        max_command_excess=max(command_excess(r) for r in res.runs.values()),
+        sensitivity=(),
+        differences=(),
+    )
 
 
 def summarise(res: ExperimentResults, sensitivity: Sequence[SensitivityResult] = ()) -> Reproduction:
     """All the report's numbers from the grid (both models, both roads) and the sensitivity runs."""
     base = summarise_groups(res)
-    return dataclasses.replace(base, sensitivity=tuple(sensitivity),
-                               differences=differences(base.tables, sensitivity, res))
-
+    return dataclasses.replace(
+        base, sensitivity=tuple(sensitivity), differences=differences(base.tables, sensitivity, res)
+    )

@@ -39,14 +39,21 @@ def _fluid(**changes: float) -> ParamsChange:
 
 
 def _both_savas(**changes: float) -> ParamsChange:
-    return lambda p: p.replace(sava_seat=dataclasses.replace(p.sava_seat, **changes),
-                               sava_suspension=dataclasses.replace(p.sava_suspension, **changes))
+    return lambda p: p.replace(
+        sava_seat=dataclasses.replace(p.sava_seat, **changes),
+        sava_suspension=dataclasses.replace(p.sava_suspension, **changes),
+    )
 
 
 def _chambers(factor: float) -> ParamsChange:
     def change(p: PlantParams) -> PlantParams:
-        return p.replace(**{name: dataclasses.replace(sv, V1=sv.V1 * factor, V2=sv.V2 * factor)
-                            for name, sv in (("sava_seat", p.sava_seat), ("sava_suspension", p.sava_suspension))})
+        return p.replace(
+            **{
+                name: dataclasses.replace(sv, V1=sv.V1 * factor, V2=sv.V2 * factor)
+                for name, sv in (("sava_seat", p.sava_seat), ("sava_suspension", p.sava_suspension))
+            }
+        )
+
     return change
 
 
@@ -78,20 +85,27 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("Avmin 0.5", "SavaParams.A_vmin_ratio", "0.5", _both_savas(A_vmin_ratio=0.5)),
     Variant("V/2", "SavaParams.V1, V2", "x0.5", _chambers(0.5)),
     Variant("V*2", "SavaParams.V1, V2", "x2", _chambers(2.0)),
-    Variant("V0 0.05", "IntegrationParams.linearisation_velocity", "0.05 m/s",
-            _integration(linearisation_velocity=0.05)),
-    Variant("V0 0.2", "IntegrationParams.linearisation_velocity", "0.2 m/s",
-            _integration(linearisation_velocity=0.2)),
-    Variant("valve lag 5 ms", "IntegrationParams.valve_lag_s", "5 ms (limits the switching rate)",
-            _integration(valve_lag_s=0.005)),
-    Variant("control 200 Hz", "IntegrationParams.control_rate_hz", "200 Hz (at most 200 switches/s)",
-            _integration(control_rate_hz=200.0, substeps=50)),
+    Variant(
+        "V0 0.05", "IntegrationParams.linearisation_velocity", "0.05 m/s", _integration(linearisation_velocity=0.05)
+    ),
+    Variant("V0 0.2", "IntegrationParams.linearisation_velocity", "0.2 m/s", _integration(linearisation_velocity=0.2)),
+    Variant(
+        "valve lag 5 ms",
+        "IntegrationParams.valve_lag_s",
+        "5 ms (limits the switching rate)",
+        _integration(valve_lag_s=0.005),
+    ),
+    Variant(
+        "control 200 Hz",
+        "IntegrationParams.control_rate_hz",
+        "200 Hz (at most 200 switches/s)",
+        _integration(control_rate_hz=200.0, substeps=50),
+    ),
     Variant("swell h 2 cm", "RideSwell.height", "0.02 m", swell_options=(("height", 0.02),), roads=(Road.SWELL,)),
     Variant("swell h 8 cm", "RideSwell.height", "0.08 m", swell_options=(("height", 0.08),), roads=(Road.SWELL,)),
     Variant("swell L 2.5 m", "RideSwell.length", "2.5 m", swell_options=(("length", 2.5),), roads=(Road.SWELL,)),
     Variant("swell L 10 m", "RideSwell.length", "10 m", swell_options=(("length", 10.0),), roads=(Road.SWELL,)),
-    Variant("seed+1", "white-noise seed", "seed + 1 (another realisation)", roads=(Road.WHITE_NOISE,),
-            seed_offset=1),
+    Variant("seed+1", "white-noise seed", "seed + 1 (another realisation)", roads=(Road.WHITE_NOISE,), seed_offset=1),
 )
 #: The variant that measures seed-to-seed spread, not an omitted parameter.
 SEED_VARIANT = "seed+1"
@@ -108,18 +122,27 @@ class SensitivityResult:
 
 
 def variant_keys(variant: Variant) -> list[RunKey]:
-    return [run_key(m, r, PAPER_CONTROLLER, c) for m in MODELS for r in variant.roads
-            for c in (Case.PASSIVE, *CONTROLLED_CASES)]
+    return [
+        run_key(m, r, PAPER_CONTROLLER, c)
+        for m in MODELS
+        for r in variant.roads
+        for c in (Case.PASSIVE, *CONTROLLED_CASES)
+    ]
 
 
-def run_variant(variant: Variant, config: ExperimentConfig,
-                on_run: Callable[[RunKey], None] | None = None) -> SensitivityResult:
+def run_variant(
+    variant: Variant, config: ExperimentConfig, on_run: Callable[[RunKey], None] | None = None
+) -> SensitivityResult:
     """The paper's grid under ``variant`` (same durations and seed as ``config``).
 
     An infeasible variant (e.g. the passive opening falls outside [A_vmin, A_vmax]) is reported with the
     core's error message instead of raising."""
-    cfg = dataclasses.replace(config, controllers=(PAPER_CONTROLLER,), seed=config.seed + variant.seed_offset,
-                              swell_options=(*config.swell_options, *variant.swell_options))
+    cfg = dataclasses.replace(
+        config,
+        controllers=(PAPER_CONTROLLER,),
+        seed=config.seed + variant.seed_offset,
+        swell_options=(*config.swell_options, *variant.swell_options),
+    )
     keys = variant_keys(variant)
     done: list[RunKey] = []
 
@@ -131,18 +154,22 @@ def run_variant(variant: Variant, config: ExperimentConfig,
     try:
         res = run_experiments(cfg, keys, params=lambda m: variant.change(PlantParams.default(m)), on_run=ran)
     except SavaError as err:
-        for key in keys[len(done):]:  # keep a progress bar's count right
+        for key in keys[len(done) :]:  # keep a progress bar's count right
             if on_run is not None:
                 on_run(key)
         return SensitivityResult(variant, error=str(err))
-    tables = {spec.number: compute_table(spec, res.cases(spec.model, spec.road), cfg.metrics).reductions()
-              for spec in TABLES if spec.road in variant.roads}
+    tables = {
+        spec.number: compute_table(spec, res.cases(spec.model, spec.road), cfg.metrics).reductions()
+        for spec in TABLES
+        if spec.road in variant.roads
+    }
     usage = max(max(r.stroke_usage()) for r in res.runs.values())
     return SensitivityResult(variant, tables=tables, max_stroke_usage=usage)
 
 
-def run_sensitivity(config: ExperimentConfig, variants: Sequence[Variant] = VARIANTS,
-                    on_run: Callable[[RunKey], None] | None = None) -> list[SensitivityResult]:
+def run_sensitivity(
+    config: ExperimentConfig, variants: Sequence[Variant] = VARIANTS, on_run: Callable[[RunKey], None] | None = None
+) -> list[SensitivityResult]:
     return [run_variant(v, config, on_run) for v in variants]
 
 

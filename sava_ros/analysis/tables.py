@@ -33,8 +33,15 @@ def paper_table(table: TableResult) -> str:
             paper = row.paper or (0, 0)
             reds = [f"{paper[0]}", pct(row.reduction[0]), f"{paper[1]}", pct(row.reduction[1])]
         rows.append([CASE_LABELS[row.case], *reds, f"{row.value.peak:.4g}", f"{row.value.rms:.4g}"])
-    header = ["Design case", "peak red. paper %", "peak red. ours %", "RMS red. paper %", "RMS red. ours %",
-              f"peak [{table.unit}]", f"RMS [{table.unit}]"]
+    header = [
+        "Design case",
+        "peak red. paper %",
+        "peak red. ours %",
+        "RMS red. paper %",
+        "RMS red. ours %",
+        f"peak [{table.unit}]",
+        f"RMS [{table.unit}]",
+    ]
     return markdown_table(header, rows)
 
 
@@ -43,19 +50,35 @@ def summary_table(tables: dict[int, TableResult]) -> str:
     rows = []
     for n, t in tables.items():
         red = t.reductions()
-        rows.append([f"Table {n}", t.spec.model.value, t.spec.road.value, f"`{t.spec.column}`",
-                     *[f"{t.spec.paper[c][0]}/{t.spec.paper[c][1]}" for c in (2, 3, 4)],
-                     *[f"{red[c][0]:+.1f}/{red[c][1]:+.1f}" for c in (2, 3, 4)]])
-    header = ["table", "model", "road", "signal", "paper c2", "paper c3", "paper c4", "ours c2", "ours c3",
-              "ours c4"]
+        rows.append(
+            [
+                f"Table {n}",
+                t.spec.model.value,
+                t.spec.road.value,
+                f"`{t.spec.column}`",
+                *[f"{t.spec.paper[c][0]}/{t.spec.paper[c][1]}" for c in (2, 3, 4)],
+                *[f"{red[c][0]:+.1f}/{red[c][1]:+.1f}" for c in (2, 3, 4)],
+            ]
+        )
+    header = ["table", "model", "road", "signal", "paper c2", "paper c3", "paper c4", "ours c2", "ours c3", "ours c4"]
     return markdown_table(header, rows, numeric_from=4)
 
 
 def comfort_table(rows: Sequence[ComfortRow]) -> str:
     """ISO 2631-1 Wk RMS and VDV per model, road, signal and case, with the reduction against case 1."""
-    body = [[r.model.value, r.road.value, r.column, str(r.case.number), f"{r.comfort.wk_rms:.4f}",
-             "—" if r.case is Case.PASSIVE else pct(r.reduction[0]), f"{r.comfort.vdv:.4f}",
-             "—" if r.case is Case.PASSIVE else pct(r.reduction[1])] for r in rows]
+    body = [
+        [
+            r.model.value,
+            r.road.value,
+            r.column,
+            str(r.case.number),
+            f"{r.comfort.wk_rms:.4f}",
+            "—" if r.case is Case.PASSIVE else pct(r.reduction[0]),
+            f"{r.comfort.vdv:.4f}",
+            "—" if r.case is Case.PASSIVE else pct(r.reduction[1]),
+        ]
+        for r in rows
+    ]
     header = ["model", "road", "signal", "case", "Wk RMS [m/s^2]", "red. %", "VDV [m/s^1.75]", "red. %"]
     return markdown_table(header, body, numeric_from=3)
 
@@ -66,14 +89,43 @@ def controller_table(rows: Sequence[ControllerRow]) -> str:
     def usage(u: float) -> str:
         return f"{u:.2f}{' (!)' if u > 1.0 else ''}"
 
-    body = [[r.model.value, r.road.value, r.controller, str(r.case.number), pct(r.seat_reduction[0]),
-             pct(r.seat_reduction[1]), f"{r.comfort.wk_rms:.4f}", f"{r.comfort.vdv:.4f}", pct(r.tyre_change),
-             usage(r.stroke_usage[0]), usage(r.stroke_usage[1]), f"{r.switching[0]:.1f}", f"{r.switching[1]:.1f}",
-             f"{1e3 * r.offset.stroke[0]:+.1f}", f"{1e3 * r.offset.stroke[1]:+.1f}"]
-            for r in rows]
-    header = ["model", "road", "controller", "case", "seat acc. peak red. %", "seat acc. RMS red. %",
-              "Wk RMS [m/s^2]", "VDV [m/s^1.75]", "tyre-force RMS change %", "stroke use seat",
-              "stroke use susp.", "switches/s seat", "switches/s susp.", "offset seat [mm]", "offset susp. [mm]"]
+    body = [
+        [
+            r.model.value,
+            r.road.value,
+            r.controller,
+            str(r.case.number),
+            pct(r.seat_reduction[0]),
+            pct(r.seat_reduction[1]),
+            f"{r.comfort.wk_rms:.4f}",
+            f"{r.comfort.vdv:.4f}",
+            pct(r.tyre_change),
+            usage(r.stroke_usage[0]),
+            usage(r.stroke_usage[1]),
+            f"{r.switching[0]:.1f}",
+            f"{r.switching[1]:.1f}",
+            f"{1e3 * r.offset.stroke[0]:+.1f}",
+            f"{1e3 * r.offset.stroke[1]:+.1f}",
+        ]
+        for r in rows
+    ]
+    header = [
+        "model",
+        "road",
+        "controller",
+        "case",
+        "seat acc. peak red. %",
+        "seat acc. RMS red. %",
+        "Wk RMS [m/s^2]",
+        "VDV [m/s^1.75]",
+        "tyre-force RMS change %",
+        "stroke use seat",
+        "stroke use susp.",
+        "switches/s seat",
+        "switches/s susp.",
+        "offset seat [mm]",
+        "offset susp. [mm]",
+    ]
     return markdown_table(header, body, numeric_from=3)
 
 
@@ -86,15 +138,22 @@ def sensitivity_table(results: Sequence[SensitivityResult], nominal: dict[int, T
         return " · ".join(f"{red[c][0]:.0f}/{red[c][1]:.0f}" for c in (2, 3, 4))
 
     numbers = [t.number for t in TABLES]
-    rows = [["paper", "—", "—", *[cell({c: (float(p[0]), float(p[1])) for c, p in t.paper.items()})
-                                   for t in TABLES], "—"],
-            ["nominal", "—", "—", *[cell(nominal[n].reductions()) for n in numbers], "—"]]
+    rows = [
+        ["paper", "—", "—", *[cell({c: (float(p[0]), float(p[1])) for c, p in t.paper.items()}) for t in TABLES], "—"],
+        ["nominal", "—", "—", *[cell(nominal[n].reductions()) for n in numbers], "—"],
+    ]
     for s in results:
         if s.error is not None:
-            rows.append([s.variant.name, s.variant.parameter, s.variant.value, *["infeasible"] * len(numbers),
-                         "—"])
+            rows.append([s.variant.name, s.variant.parameter, s.variant.value, *["infeasible"] * len(numbers), "—"])
             continue
-        rows.append([s.variant.name, s.variant.parameter, s.variant.value,
-                     *[cell(s.tables.get(n)) for n in numbers], f"{s.max_stroke_usage:.2f}"])
+        rows.append(
+            [
+                s.variant.name,
+                s.variant.parameter,
+                s.variant.value,
+                *[cell(s.tables.get(n)) for n in numbers],
+                f"{s.max_stroke_usage:.2f}",
+            ]
+        )
     header = ["variant", "parameter", "value", *[f"T{n}" for n in numbers], "max stroke use"]
     return markdown_table(header, rows, numeric_from=3)

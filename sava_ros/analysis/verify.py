@@ -38,8 +38,10 @@ class Mismatch:
         def fmt(a: tuple[float, float] | None) -> str:
             return "no command" if a is None else f"[{a[0]!r}, {a[1]!r}]"
 
-        return (f"state {self.index} (stamp {self.stamp_ns} ns = {s_from_ns(self.stamp_ns):.6f} s): "
-                f"recorded {fmt(self.expected)}, got {fmt(self.got)}")
+        return (
+            f"state {self.index} (stamp {self.stamp_ns} ns = {s_from_ns(self.stamp_ns):.6f} s): "
+            f"recorded {fmt(self.expected)}, got {fmt(self.got)}"
+        )
 
 
 @dataclass(frozen=True)
@@ -88,23 +90,30 @@ def compare_commands(run: RecordedRun, got: Mapping[int, np.ndarray], *, control
                 continue
         mismatches += 1
         if first is None:
-            first = Mismatch(k, stamp, None if expected is None else _pair(expected),
-                             None if new is None else _pair(np.asarray(new, dtype=np.float64)))
-    return Verification(controller, case, compared, first, mismatches,
-                        int(np.count_nonzero(~run.answered)))
+            first = Mismatch(
+                k,
+                stamp,
+                None if expected is None else _pair(expected),
+                None if new is None else _pair(np.asarray(new, dtype=np.float64)),
+            )
+    return Verification(controller, case, compared, first, mismatches, int(np.count_nonzero(~run.answered)))
 
 
-def compute_commands(run: RecordedRun, controller: str, case: Case | str | int,
-                     **options: Any) -> dict[int, np.ndarray]:
+def compute_commands(
+    run: RecordedRun, controller: str, case: Case | str | int, **options: Any
+) -> dict[int, np.ndarray]:
     """The commands a fresh controller gives to the recorded states, in stamp order (stamp -> areas)."""
     ctrl = make_controller(controller, run.result.params, case, **options)
     ctrl.reset()
-    return {int(s): np.asarray(ctrl.compute(s_from_ns(int(s)), x), dtype=np.float64)
-            for s, x in zip(run.stamps_ns, run.result.x, strict=True)}
+    return {
+        int(s): np.asarray(ctrl.compute(s_from_ns(int(s)), x), dtype=np.float64)
+        for s, x in zip(run.stamps_ns, run.result.x, strict=True)
+    }
 
 
-def verify_controller(run: RecordedRun, controller: str = "lyapunov", case: Case | str | int | None = None,
-                      **options: Any) -> Verification:
+def verify_controller(
+    run: RecordedRun, controller: str = "lyapunov", case: Case | str | int | None = None, **options: Any
+) -> Verification:
     """Replay the states of ``run`` into a fresh ``controller`` (case: from the commands unless given)."""
     if controller not in CONTROLLERS:
         raise SavaError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}")
@@ -115,13 +124,11 @@ def verify_controller(run: RecordedRun, controller: str = "lyapunov", case: Case
     return compare_commands(run, got, controller=controller, case=chosen)
 
 
-def matching_controllers(run: RecordedRun, case: Case | str | int | None = None, *,
-                         exclude: str = "") -> list[str]:
+def matching_controllers(run: RecordedRun, case: Case | str | int | None = None, *, exclude: str = "") -> list[str]:
     """Registered controllers (other than ``exclude``) that reproduce every recorded command: a hint for
     a bag recorded with another controller."""
     chosen = run.case if case is None else parse_case(case)
-    return [name for name in CONTROLLERS
-            if name != exclude and verify_controller(run, name, chosen).ok]
+    return [name for name in CONTROLLERS if name != exclude and verify_controller(run, name, chosen).ok]
 
 
 def describe(result: Verification, path: Path) -> str:
@@ -130,5 +137,4 @@ def describe(result: Verification, path: Path) -> str:
     if result.ok:
         return f"{head}: all {result.compared} recorded commands reproduced bit for bit"
     assert result.mismatch is not None
-    return (f"{head}: {result.mismatches} of {result.compared} commands differ; first at "
-            f"{result.mismatch.describe()}")
+    return f"{head}: {result.mismatches} of {result.compared} commands differ; first at {result.mismatch.describe()}"

@@ -55,8 +55,7 @@ class JointStateDecoder:
         return decode_joint_state(data, self)
 
 
-def decode_joint_state(data: bytes | bytearray | memoryview,
-                       cache: JointStateDecoder | None = None) -> JointStateData:
+def decode_joint_state(data: bytes | bytearray | memoryview, cache: JointStateDecoder | None = None) -> JointStateData:
     """Decode one serialized JointState; ``ValueError`` if the buffer is not one this decoder reads."""
     buf = memoryview(data).cast("B") if isinstance(data, memoryview) else memoryview(data)
     end = len(buf)
@@ -79,7 +78,7 @@ def decode_joint_state(data: bytes | bytearray | memoryview,
         n = u32()
         if pos + n > end:
             raise ValueError("CDR string runs past the buffer")
-        text = bytes(buf[pos:pos + max(n - 1, 0)]).decode("utf-8")
+        text = bytes(buf[pos : pos + max(n - 1, 0)]).decode("utf-8")
         pos += n
         return text
 
@@ -98,7 +97,7 @@ def decode_joint_state(data: bytes | bytearray | memoryview,
     string()  # header.frame_id: not used by the analysis
     pos += -(pos - _HEADER) % 4  # the name count's alignment, so a cached block starts 4-aligned too
     start = pos
-    if cache is not None and cache._block and buf[start:start + len(cache._block)] == cache._block:
+    if cache is not None and cache._block and buf[start : start + len(cache._block)] == cache._block:
         names = cache._names
         pos = start + len(cache._block)
     else:

@@ -50,17 +50,25 @@ def _repair(args: argparse.Namespace) -> int:
 def _play(args: argparse.Namespace) -> int:
     from sava_ros.nodes.player import PlayOptions, play_bag
 
-    options = PlayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics or ()),
-                          start_offset=args.start_offset, clock_hz=args.clock or 0.0,
-                          wait_for_subscribers=args.wait_for_subscribers, wait_timeout=args.wait_timeout)
+    options = PlayOptions(
+        rate=args.rate,
+        loop=args.loop,
+        topics=tuple(args.topics or ()),
+        start_offset=args.start_offset,
+        clock_hz=args.clock or 0.0,
+        wait_for_subscribers=args.wait_for_subscribers,
+        wait_timeout=args.wait_timeout,
+    )
     report = play_bag(args.path, options, announce=lambda line: print(line, flush=True))
     for topic, why in report.skipped_topics.items():
         print(f"sava bag play: not playing {topic}: {why}", file=sys.stderr)
     counts = ", ".join(f"{t}={n}" for t, n in sorted(report.published.items())) or "nothing"
     clock = f", /clock ticks={report.clock_ticks}" if options.clock_hz else ""
     ended = "stopped by Ctrl-C" if report.interrupted else f"{report.passes} pass(es)"
-    print(f"played {report.total} messages ({counts}{clock}); {ended}; largest lag behind schedule "
-          f"{1e3 * report.max_lag_s:.1f} ms")
+    print(
+        f"played {report.total} messages ({counts}{clock}); {ended}; largest lag behind schedule "
+        f"{1e3 * report.max_lag_s:.1f} ms"
+    )
     if report.problem:
         print(f"sava bag play: warning: {report.problem}", file=sys.stderr)
     return 0
@@ -72,8 +80,11 @@ def _verify(args: argparse.Namespace) -> int:
 
     run = load_run(args.path, args.params, "bag verify-controller")
     if run.timing.mode != "lockstep":
-        print(f"sava bag verify-controller: warning: {args.path} is a realtime recording; a command there "
-              "answers the newest state, which only a memoryless controller reproduces", file=sys.stderr)
+        print(
+            f"sava bag verify-controller: warning: {args.path} is a realtime recording; a command there "
+            "answers the newest state, which only a memoryless controller reproduces",
+            file=sys.stderr,
+        )
     case = run.case if args.case is None else parse_case(args.case)
     options = {}
     if args.gains is not None:
@@ -83,9 +94,14 @@ def _verify(args: argparse.Namespace) -> int:
     if args.ros:
         from sava_ros.nodes.player import controller_commands
 
-        got = controller_commands(args.path, run.result.params, controller=args.controller, case=case.value,
-                                  gains_file=str(args.gains.resolve()) if args.gains else "",
-                                  timeout=args.timeout)
+        got = controller_commands(
+            args.path,
+            run.result.params,
+            controller=args.controller,
+            case=case.value,
+            gains_file=str(args.gains.resolve()) if args.gains else "",
+            timeout=args.timeout,
+        )
         result = compare_commands(run, got, controller=args.controller, case=case)
     else:
         result = verify_controller(run, args.controller, case, **options)
@@ -116,35 +132,62 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("--no-backup", action="store_true", help="do not keep damaged originals as *.mcap.orig")
     pr.set_defaults(func=_repair)
 
-    pp = bag_sub.add_parser("play", help="republish a bag's messages with their recorded timing (raw CDR)",
-                            description="Publish every message of the bag at its recorded log-time offset, with "
-                                        "the recorded QoS, like `ros2 bag play`. Ctrl-C stops.")
+    pp = bag_sub.add_parser(
+        "play",
+        help="republish a bag's messages with their recorded timing (raw CDR)",
+        description="Publish every message of the bag at its recorded log-time offset, with "
+        "the recorded QoS, like `ros2 bag play`. Ctrl-C stops.",
+    )
     pp.add_argument("path", type=Path, help="bag directory or .mcap file")
     pp.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     pp.add_argument("--loop", action="store_true", help="play again from the start at the end")
     pp.add_argument("--topics", nargs="+", metavar="T", help="play only these topics")
-    pp.add_argument("--start-offset", type=float, default=0.0, metavar="S",
-                    help="start this many seconds into the bag (default 0)")
-    pp.add_argument("--clock", type=float, nargs="?", const=100.0, default=None, metavar="HZ",
-                    help="publish /clock from bag time at HZ (default 100 Hz); the recorded /clock is not played")
-    pp.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                    help="wait until every played topic has N subscribers before starting (default: do not wait)")
-    pp.add_argument("--wait-timeout", type=float, default=10.0, metavar="S",
-                    help="give up waiting for subscribers after S seconds (default 10)")
+    pp.add_argument(
+        "--start-offset", type=float, default=0.0, metavar="S", help="start this many seconds into the bag (default 0)"
+    )
+    pp.add_argument(
+        "--clock",
+        type=float,
+        nargs="?",
+        const=100.0,
+        default=None,
+        metavar="HZ",
+        help="publish /clock from bag time at HZ (default 100 Hz); the recorded /clock is not played",
+    )
+    pp.add_argument(
+        "--wait-for-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="wait until every played topic has N subscribers before starting (default: do not wait)",
+    )
+    pp.add_argument(
+        "--wait-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="give up waiting for subscribers after S seconds (default 10)",
+    )
     pp.set_defaults(func=_play)
 
-    pv = bag_sub.add_parser("verify-controller", help="replay a lockstep bag's states into a fresh controller and "
-                                                      "compare its commands with the recorded ones bit for bit",
-                            description="Exit 0 when every recorded command is reproduced, 1 on a mismatch "
-                                        "(the first is reported), 2 on a user error.")
+    pv = bag_sub.add_parser(
+        "verify-controller",
+        help="replay a lockstep bag's states into a fresh controller and "
+        "compare its commands with the recorded ones bit for bit",
+        description="Exit 0 when every recorded command is reproduced, 1 on a mismatch "
+        "(the first is reported), 2 on a user error.",
+    )
     pv.add_argument("path", type=Path, help="bag directory or .mcap file of a lockstep graph run")
-    pv.add_argument("--controller", default="lyapunov", help=f"controller: {', '.join(CONTROLLERS)} "
-                                                             "(default lyapunov)")
-    pv.add_argument("--case", default=None, help="passive, seat, suspension, both or 1-4 (default: read from the "
-                                                 "recorded commands)")
+    pv.add_argument("--controller", default="lyapunov", help=f"controller: {', '.join(CONTROLLERS)} (default lyapunov)")
+    pv.add_argument(
+        "--case", default=None, help="passive, seat, suspension, both or 1-4 (default: read from the recorded commands)"
+    )
     pv.add_argument("--gains", type=Path, default=None, help="Lyapunov gains YAML the run used (default: packaged)")
     params_option(pv)
-    pv.add_argument("--ros", action="store_true", help="start the real controller node in a private DDS domain and "
-                                                       "play the recorded states to it")
+    pv.add_argument(
+        "--ros",
+        action="store_true",
+        help="start the real controller node in a private DDS domain and play the recorded states to it",
+    )
     pv.add_argument("--timeout", type=float, default=30.0, help="--ros: seconds to wait for the node (default 30)")
     pv.set_defaults(func=_verify)

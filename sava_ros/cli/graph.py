@@ -18,17 +18,28 @@ from sava_ros.sim.loops import Mode
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("graph", help="run the ROS 2 node graph, optionally recording to a bag",
-                       description="Start the road, controller and plant nodes (and a recorder with --bag) in a "
-                                   "private DDS domain, run for --duration of simulated time, stop cleanly.")
+    p = sub.add_parser(
+        "graph",
+        help="run the ROS 2 node graph, optionally recording to a bag",
+        description="Start the road, controller and plant nodes (and a recorder with --bag) in a "
+        "private DDS domain, run for --duration of simulated time, stop cleanly.",
+    )
     add_run_arguments(p)
-    p.add_argument("--mode", choices=[m.value for m in Mode], default="lockstep",
-                   help="lockstep: sim time, deterministic, as fast as the graph allows; realtime: wall clock")
+    p.add_argument(
+        "--mode",
+        choices=[m.value for m in Mode],
+        default="lockstep",
+        help="lockstep: sim time, deterministic, as fast as the graph allows; realtime: wall clock",
+    )
     p.add_argument("--bag", type=Path, default=None, help="record every topic into this bag directory")
     p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
     p.add_argument("--single-process", action="store_true", help="run all nodes in one process")
-    p.add_argument("--command-timeout", type=float, default=PlantRunConfig.command_timeout,
-                   help="plant watchdog [s] (default %(default)s)")
+    p.add_argument(
+        "--command-timeout",
+        type=float,
+        default=PlantRunConfig.command_timeout,
+        help="plant watchdog [s] (default %(default)s)",
+    )
     p.add_argument("--quiet", action="store_true", help="do not echo the nodes' logs")
     p.set_defaults(func=run)
 
@@ -39,29 +50,50 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
     make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
     recorder = None
     if args.bag is not None:
-        info = {"params": to_dict(params), "controller": args.controller, "case": args.case, "road": args.road,
-                "speed_kmh": args.speed_kmh, "seed": args.seed, "mode": args.mode, "duration": args.duration}
-        recorder = RecorderRunConfig(path=str(args.bag.resolve()), compression=args.compression,
-                                     run_info=json.dumps(info, sort_keys=True))
+        info = {
+            "params": to_dict(params),
+            "controller": args.controller,
+            "case": args.case,
+            "road": args.road,
+            "speed_kmh": args.speed_kmh,
+            "seed": args.seed,
+            "mode": args.mode,
+            "duration": args.duration,
+        }
+        recorder = RecorderRunConfig(
+            path=str(args.bag.resolve()), compression=args.compression, run_info=json.dumps(info, sort_keys=True)
+        )
     mode = Mode(args.mode)
     return GraphConfig(
         params=params,
         plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=args.command_timeout),
         controller=ControllerRunConfig(mode=mode, controller=args.controller, case=args.case),
-        road=RoadRunConfig(mode=mode, road=args.road, speed_kmh=args.speed_kmh, duration=args.duration,
-                           seed=args.seed, rate_hz=params.integration.control_rate_hz),
-        recorder=recorder)
+        road=RoadRunConfig(
+            mode=mode,
+            road=args.road,
+            speed_kmh=args.speed_kmh,
+            duration=args.duration,
+            seed=args.seed,
+            rate_hz=params.integration.control_rate_hz,
+        ),
+        recorder=recorder,
+    )
 
 
 def format_summary(s: dict[str, object]) -> str:
-    return (f"{s['mode']} run: {s['steps']} steps ({s['sim_time_s']} s simulated) in {s['wall_s']} s wall, "
-            f"{s['steps_per_s']} steps/s; state-to-command latency p50 {s['latency_p50_ms']} ms, "
-            f"p99 {s['latency_p99_ms']} ms, max {s['latency_max_ms']} ms; deadline misses {s['deadline_misses']} "
-            f"({100 * float(s['deadline_miss_rate']):.3f} %); commands accepted {s['commands_accepted']}, "
-            f"watchdog timeouts {s['watchdog_timeouts']}; DDS domain {s['domain_id']}"
-            + (f"\nWARNING: {s['road_stale_steps']} steps ran on a stale road sample (no /sava/road within the "
-               "plant's road_timeout): the road node fell behind or died; do not use this run's results"
-               if s.get("road_stale_steps") else ""))
+    return (
+        f"{s['mode']} run: {s['steps']} steps ({s['sim_time_s']} s simulated) in {s['wall_s']} s wall, "
+        f"{s['steps_per_s']} steps/s; state-to-command latency p50 {s['latency_p50_ms']} ms, "
+        f"p99 {s['latency_p99_ms']} ms, max {s['latency_max_ms']} ms; deadline misses {s['deadline_misses']} "
+        f"({100 * float(s['deadline_miss_rate']):.3f} %); commands accepted {s['commands_accepted']}, "
+        f"watchdog timeouts {s['watchdog_timeouts']}; DDS domain {s['domain_id']}"
+        + (
+            f"\nWARNING: {s['road_stale_steps']} steps ran on a stale road sample (no /sava/road within the "
+            "plant's road_timeout): the road node fell behind or died; do not use this run's results"
+            if s.get("road_stale_steps")
+            else ""
+        )
+    )
 
 
 def run(args: argparse.Namespace) -> int:

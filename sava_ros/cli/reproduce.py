@@ -10,10 +10,13 @@ from sava_ros.analysis.pipeline import reproduce
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("reproduce", help="reproduce the paper's experiments into a report directory",
-                       description="Run the paper's experiment grid (TEST 1 and TEST 2, swell and white-noise "
-                                   "roads, cases 1-4), the controller comparison and the sensitivity runs; "
-                                   "write report.md, results.json and the figures.")
+    p = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's experiments into a report directory",
+        description="Run the paper's experiment grid (TEST 1 and TEST 2, swell and white-noise "
+        "roads, cases 1-4), the controller comparison and the sensitivity runs; "
+        "write report.md, results.json and the figures.",
+    )
     p.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     p.add_argument("--seed", type=int, default=0, help="seed of the white-noise road (default 0)")
     p.add_argument("--quick", action="store_true", help="20 s white-noise runs instead of 120 s (noisier |H|)")
@@ -24,6 +27,5 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     config = ExperimentConfig.quick(seed=args.seed) if args.quick else ExperimentConfig(seed=args.seed)
     outcome = reproduce(args.out, config, progress=not args.no_progress)
-    print(f"wrote {len(outcome.paths)} files into {args.out} ({outcome.n_runs} simulations) "
-          f"in {outcome.elapsed:.1f} s")
+    print(f"wrote {len(outcome.paths)} files into {args.out} ({outcome.n_runs} simulations) in {outcome.elapsed:.1f} s")
     return 0

@@ -13,12 +13,19 @@ from sava_ros.errors import SavaError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("tune", help="tune the Lyapunov controller's weights (differential evolution)",
-                       description="Minimise seat acceleration on the swell and the white-noise road over the "
-                                   "Lyapunov design weights, within the rattle space and the tyre-force margin.")
+    p = sub.add_parser(
+        "tune",
+        help="tune the Lyapunov controller's weights (differential evolution)",
+        description="Minimise seat acceleration on the swell and the white-noise road over the "
+        "Lyapunov design weights, within the rattle space and the tyre-force margin.",
+    )
     p.add_argument("--model", choices=["lumped", "iso", "both"], default="both")
-    p.add_argument("--out", type=Path, default=DEFAULT_GAINS_FILE,
-                   help=f"YAML file to write (default: the packaged file the controller loads, {DEFAULT_GAINS_FILE})")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_GAINS_FILE,
+        help=f"YAML file to write (default: the packaged file the controller loads, {DEFAULT_GAINS_FILE})",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--maxiter", type=int, default=TuneSettings.maxiter, help="generations of the search")
     p.add_argument("--popsize", type=int, default=TuneSettings.popsize, help="population size per dimension")
@@ -38,8 +45,9 @@ def run(args: argparse.Namespace) -> int:
         from sava_ros.control.lyapunov import LyapunovGains
 
         old = LyapunovGains.load(args.out)
-        gains = LyapunovGains(weights={**old.weights, **gains.weights},
-                              provenance={**old.provenance, **gains.provenance})
+        gains = LyapunovGains(
+            weights={**old.weights, **gains.weights}, provenance={**old.provenance, **gains.provenance}
+        )
     gains.save(args.out)
     print(f"wrote {args.out} in {time.perf_counter() - t0:.0f} s")
     return 0

@@ -40,8 +40,9 @@ def parse_case(value: Case | str | int) -> Case:
     try:
         return by_number[int(value)] if str(value).isdigit() else Case(str(value))
     except (KeyError, ValueError) as err:
-        raise ControlError(f"unknown case {value!r}; use one of passive, seat, suspension, both "
-                           "(or 1-4 as in the paper)") from err
+        raise ControlError(
+            f"unknown case {value!r}; use one of passive, seat, suspension, both (or 1-4 as in the paper)"
+        ) from err
 
 
 @runtime_checkable
@@ -80,8 +81,7 @@ class LawController:
         lim = hyd.area_limits(self.params)
         fixed = hyd.passive_areas(self.params)
         c1, c2 = self.case.controlled
-        head = [self.law, float(c1), float(c2), fixed[0], fixed[1],
-                lim[0, 0], lim[0, 1], lim[1, 0], lim[1, 1]]
+        head = [self.law, float(c1), float(c2), fixed[0], fixed[1], lim[0, 0], lim[0, 1], lim[1, 0], lim[1, 1]]
         g = np.concatenate([np.array(head, dtype=float), np.asarray(extra, dtype=float)])
         g.setflags(write=False)
         return g
@@ -92,8 +92,10 @@ class LawController:
         x = np.asarray(x, dtype=float)
         n = self.layout_size
         if self.law != L.LAW_FIXED and (x.shape[0] < n or not np.all(np.isfinite(x[:n]))):
-            raise ControlError(f"state must hold {n} finite values (the full state of the {self.params.model.value} "
-                               f"model); got {x[:n].tolist()}: a rig that measures only part of it needs an observer")
+            raise ControlError(
+                f"state must hold {n} finite values (the full state of the {self.params.model.value} "
+                f"model); got {x[:n].tolist()}: a rig that measures only part of it needs an observer"
+            )
         out = np.empty(2)
         body_velocities(x, self._p, self._iso, self._vel)
         L.evaluate_law(x, self._vel, self.gains, out)

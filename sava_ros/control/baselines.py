@@ -42,8 +42,9 @@ class ClippedSkyhook(LawController):
     name = "skyhook-continuous"
     law = L.LAW_SKYHOOK_CONTINUOUS
 
-    def __init__(self, params: PlantParams, case: Case | str | int = Case.BOTH, *,
-                 c_sky: tuple[float, float] | None = None) -> None:
+    def __init__(
+        self, params: PlantParams, case: Case | str | int = Case.BOTH, *, c_sky: tuple[float, float] | None = None
+    ) -> None:
         gains = [2.0 * 2.0 * math.sqrt(m * k) for m, k in supported_body(params)] if c_sky is None else list(c_sky)
         if len(gains) != 2 or not all(math.isfinite(c) and c > 0 for c in gains):
             raise ControlError(f"c_sky must be two positive damping values [N s/m], got {c_sky!r}")

@@ -63,8 +63,10 @@ def lyapunov_matrix(params: PlantParams, weights: Sequence[float] | np.ndarray) 
     lay = layout_for(params.model)
     w = np.asarray(weights, dtype=float)
     if w.shape != (lay.n_paper,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-        raise ControlError(f"Lyapunov weights must be {lay.n_paper} positive numbers for the "
-                           f"{lay.kind.value} model ({', '.join(lay.names[:lay.n_paper])}), got {list(w)}")
+        raise ControlError(
+            f"Lyapunov weights must be {lay.n_paper} positive numbers for the "
+            f"{lay.kind.value} model ({', '.join(lay.names[: lay.n_paper])}), got {list(w)}"
+        )
     A = linear_model(params).A
     S = state_scales(params)
     Az = A * S[None, :] / S[:, None]  # S^-1 A S
@@ -90,9 +92,11 @@ class LyapunovGains:
         return tuple(w)
 
     def save(self, path: str | Path) -> None:
-        data = {"weights": {k: [float(x) for x in v] for k, v in self.weights.items()},
-                "state_order": {k: list(layout_for(k).names[: layout_for(k).n_paper]) for k in self.weights},
-                "provenance": self.provenance}
+        data = {
+            "weights": {k: [float(x) for x in v] for k, v in self.weights.items()},
+            "state_order": {k: list(layout_for(k).names[: layout_for(k).n_paper]) for k in self.weights},
+            "provenance": self.provenance,
+        }
         Path(path).write_text(yaml.safe_dump(data, sort_keys=False))
 
     @classmethod
@@ -112,8 +116,10 @@ class LyapunovGains:
     @classmethod
     def untuned(cls) -> LyapunovGains:
         """Unit weights in the scaled coordinates: the starting point of the tuning."""
-        return cls(weights={k: (1.0,) * layout_for(k).n_paper for k in ("lumped", "iso")},
-                   provenance={"method": "unit weights (untuned)"})
+        return cls(
+            weights={k: (1.0,) * layout_for(k).n_paper for k in ("lumped", "iso")},
+            provenance={"method": "unit weights (untuned)"},
+        )
 
 
 def default_gains() -> LyapunovGains:
@@ -126,8 +132,14 @@ class LyapunovBistate(LawController):
     name = "lyapunov"
     law = L.LAW_LYAPUNOV
 
-    def __init__(self, params: PlantParams, case: Case | str | int = Case.BOTH, *,
-                 weights: Sequence[float] | np.ndarray | None = None, gains: LyapunovGains | None = None) -> None:
+    def __init__(
+        self,
+        params: PlantParams,
+        case: Case | str | int = Case.BOTH,
+        *,
+        weights: Sequence[float] | np.ndarray | None = None,
+        gains: LyapunovGains | None = None,
+    ) -> None:
         lay = layout_for(params.model)
         if weights is None:
             weights = (gains or default_gains()).for_layout(lay)

@@ -26,8 +26,7 @@ def register(name: str, factory: ControllerFactory) -> None:
     CONTROLLERS[name] = factory
 
 
-def make_controller(name: str, params: PlantParams, case: Case | str | int = Case.BOTH,
-                    **options: Any) -> Controller:
+def make_controller(name: str, params: PlantParams, case: Case | str | int = Case.BOTH, **options: Any) -> Controller:
     """Build controller ``name`` for ``params`` and ``case``; unknown names list the valid ones."""
     try:
         factory = CONTROLLERS[name]

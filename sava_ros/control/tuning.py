@@ -53,16 +53,25 @@ class TuneSettings:
 
 def _metrics(r: Any) -> tuple[float, float, float, float]:
     a = r.seat_acceleration
-    return (float(np.max(np.abs(a))), float(np.sqrt(np.mean(a**2))),
-            float(np.sqrt(np.mean(r["F_tire"] ** 2))), max(r.stroke_usage()))
+    return (
+        float(np.max(np.abs(a))),
+        float(np.sqrt(np.mean(a**2))),
+        float(np.sqrt(np.mean(r["F_tire"] ** 2))),
+        max(r.stroke_usage()),
+    )
 
 
 def objective_function(params: PlantParams, settings: TuneSettings) -> Callable[[np.ndarray], float]:
     """J(log10 w) for ``params.model`` (see the module doc)."""
-    roads = [(make_road("swell", speed_kmh=settings.speed_kmh, duration=settings.swell_duration),
-              settings.swell_duration),
-             (make_road("white-noise", speed_kmh=settings.speed_kmh, duration=settings.noise_duration,
-                        seed=settings.seed), settings.noise_duration)]
+    roads = [
+        (make_road("swell", speed_kmh=settings.speed_kmh, duration=settings.swell_duration), settings.swell_duration),
+        (
+            make_road(
+                "white-noise", speed_kmh=settings.speed_kmh, duration=settings.noise_duration, seed=settings.seed
+            ),
+            settings.noise_duration,
+        ),
+    ]
     passive = [_metrics(simulate(params, rd, FixedValves(params), duration=T)) for rd, T in roads]
 
     def J(logw: np.ndarray) -> float:
@@ -82,15 +91,26 @@ def objective_function(params: PlantParams, settings: TuneSettings) -> Callable[
 def code_revision() -> str:
     """Commit and commit date of the code that produced the gains, or 'unknown' outside a checkout."""
     try:
-        out = subprocess.run(["git", "log", "-1", "--format=%h %cI"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, timeout=10, check=True)
+        out = subprocess.run(
+            ["git", "log", "-1", "--format=%h %cI"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parent,
+            timeout=10,
+            check=True,
+        )
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
 
-def tune(models: tuple[str, ...] = ("lumped", "iso"), settings: TuneSettings | None = None, *,
-         base: PlantParams | None = None, progress: Callable[[str], None] | None = None) -> LyapunovGains:
+def tune(
+    models: tuple[str, ...] = ("lumped", "iso"),
+    settings: TuneSettings | None = None,
+    *,
+    base: PlantParams | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> LyapunovGains:
     """Tuned weights for each model, with provenance (objective, roads, seed, code revision)."""
     settings = settings or TuneSettings()
     weights: dict[str, tuple[float, ...]] = {}
@@ -101,22 +121,35 @@ def tune(models: tuple[str, ...] = ("lumped", "iso"), settings: TuneSettings | N
         n = layout_for(model).n_paper
         start = J(np.zeros(n))
         res = scipy.optimize.differential_evolution(
-            J, [LOG_BOUNDS] * n, seed=settings.seed, maxiter=settings.maxiter, popsize=settings.popsize,
-            polish=False, tol=1e-4, init="sobol", x0=np.zeros(n))
-        weights[model] = tuple(float(f"{w:.6g}") for w in 10.0 ** res.x)
-        scores[model] = {"objective_unit_weights": round(float(start), 4), "objective_tuned": round(float(res.fun), 4),
-                         "evaluations": int(res.nfev)}
+            J,
+            [LOG_BOUNDS] * n,
+            seed=settings.seed,
+            maxiter=settings.maxiter,
+            popsize=settings.popsize,
+            polish=False,
+            tol=1e-4,
+            init="sobol",
+            x0=np.zeros(n),
+        )
+        weights[model] = tuple(float(f"{w:.6g}") for w in 10.0**res.x)
+        scores[model] = {
+            "objective_unit_weights": round(float(start), 4),
+            "objective_tuned": round(float(res.fun), 4),
+            "evaluations": int(res.nfev),
+        }
         if progress:
             progress(f"{model}: J {start:.4f} (unit weights) -> {res.fun:.4f} in {res.nfev} evaluations")
     provenance = {
         "method": "scipy.optimize.differential_evolution over log10 of the diagonal weights W in "
-                  f"A^T Q + Q A = -W (scaled coordinates), bounds {list(LOG_BOUNDS)}, "
-                  f"maxiter {settings.maxiter}, popsize {settings.popsize}",
+        f"A^T Q + Q A = -W (scaled coordinates), bounds {list(LOG_BOUNDS)}, "
+        f"maxiter {settings.maxiter}, popsize {settings.popsize}",
         "objective": "mean over roads (swell, white-noise) and cases 2-4 of (peak + RMS seat acceleration) "
-                     f"/ (2 x passive) + {RATTLE_PENALTY} x rattle-space excess + {TIRE_PENALTY} x tyre-force RMS "
-                     f"increase beyond {TIRE_MARGIN:.0%} of passive",
-        "roads": {"swell": {"speed_kmh": settings.speed_kmh, "duration_s": settings.swell_duration},
-                  "white-noise": {"duration_s": settings.noise_duration, "seed": settings.seed}},
+        f"/ (2 x passive) + {RATTLE_PENALTY} x rattle-space excess + {TIRE_PENALTY} x tyre-force RMS "
+        f"increase beyond {TIRE_MARGIN:.0%} of passive",
+        "roads": {
+            "swell": {"speed_kmh": settings.speed_kmh, "duration_s": settings.swell_duration},
+            "white-noise": {"duration_s": settings.noise_duration, "seed": settings.seed},
+        },
         "seed": settings.seed,
         "scores": scores,
         "code_revision": code_revision(),

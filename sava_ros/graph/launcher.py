@@ -193,8 +193,7 @@ class Launcher:
                 child.reader.join(timeout=1.0)  # the last lines are the useful ones
                 last = "\n    ".join(child.lines) or "(no output)"
                 raise GraphError(
-                    f"node '{child.spec.name}' exited early with code {rc} ({_describe(rc)}); "
-                    f"last lines:\n    {last}"
+                    f"node '{child.spec.name}' exited early with code {rc} ({_describe(rc)}); last lines:\n    {last}"
                 )
 
     def finished(self) -> bool:

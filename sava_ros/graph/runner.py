@@ -29,8 +29,7 @@ from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunC
 from sava_ros.sim.loops import Mode
 
 #: Node names as the nodes name themselves (the params-file sections).
-NODE_NAMES = {"plant": "sava_plant", "controller": "sava_controller", "road": "sava_road",
-              "recorder": "sava_recorder"}
+NODE_NAMES = {"plant": "sava_plant", "controller": "sava_controller", "road": "sava_road", "recorder": "sava_recorder"}
 MODULES = {k: f"sava_ros.nodes.{k}" for k in NODE_NAMES}
 #: Lockstep: wall time allowed per simulated second on top of the start-up allowance (a slow machine
 #: runs lockstep at a few hundred steps per second).
@@ -101,7 +100,7 @@ def parse_summary(lines: list[str]) -> dict[str, Any]:
     """The plant's final ``summary {json}`` log line."""
     for line in reversed(lines):
         if "summary {" in line:
-            return dict(json.loads(line[line.index("summary {") + len("summary "):]))
+            return dict(json.loads(line[line.index("summary {") + len("summary ") :]))
     raise GraphError("the plant ended without its summary line; see its log above")
 
 
@@ -110,8 +109,13 @@ def node_order(cfg: GraphConfig) -> list[str]:
     return (["recorder"] if cfg.recorder is not None else []) + ["road", "controller", "plant"]
 
 
-def run_graph(cfg: GraphConfig, *, sink: Callable[[str], None] | None = None,
-              env: Mapping[str, str] | None = None, single_process: bool = False) -> dict[str, Any]:
+def run_graph(
+    cfg: GraphConfig,
+    *,
+    sink: Callable[[str], None] | None = None,
+    env: Mapping[str, str] | None = None,
+    single_process: bool = False,
+) -> dict[str, Any]:
     """Run the graph to completion; return the plant's summary. Raises GraphError when a node dies."""
     if cfg.recorder is not None and Path(cfg.recorder.path).exists() and any(Path(cfg.recorder.path).iterdir()):
         raise GraphError(f"bag directory {cfg.recorder.path} exists and is not empty; choose a new --bag name")
@@ -123,8 +127,10 @@ def run_graph(cfg: GraphConfig, *, sink: Callable[[str], None] | None = None,
             argv = (sys.executable, "-m", "sava_ros.nodes.graph", str(params_file), *node_order(cfg))
             specs = [NodeSpec("graph", argv, finishes=True)]
         else:
-            specs = [NodeSpec(k, node_argv(MODULES[k], params_files=[params_file]), finishes=(k == "plant"))
-                     for k in node_order(cfg)]
+            specs = [
+                NodeSpec(k, node_argv(MODULES[k], params_files=[params_file]), finishes=(k == "plant"))
+                for k in node_order(cfg)
+            ]
         with Launcher(specs, env=child_env, sink=sink) as graph:
             graph.wait(timeout=timeout)
             finisher = "graph" if single_process else "plant"
@@ -132,14 +138,16 @@ def run_graph(cfg: GraphConfig, *, sink: Callable[[str], None] | None = None,
         codes = graph.returncodes
         bad = {k: v for k, v in codes.items() if v not in (0, -2)}  # -2: stopped by our SIGINT
         if bad:
-            raise GraphError("nodes ended with errors after the run:\n" + "\n".join(
-                _ending(name, rc, name in graph.killed, graph.tail(name)) for name, rc in bad.items()))
+            raise GraphError(
+                "nodes ended with errors after the run:\n"
+                + "\n".join(_ending(name, rc, name in graph.killed, graph.tail(name)) for name, rc in bad.items())
+            )
     summary["domain_id"] = lease.domain_id
     return summary
 
 
 def _ending(name: str, rc: int, killed: bool, tail: list[str]) -> str:
     """How one node ended badly, with its last log lines (for a killed node: its stacks)."""
-    how = ("ignored SIGINT and SIGTERM and was killed" if killed else f"exited with code {rc}")
+    how = "ignored SIGINT and SIGTERM and was killed" if killed else f"exited with code {rc}"
     last = "\n    ".join(tail[-40:]) or "(no output)"
     return f"  node '{name}' {how}; last lines:\n    {last}"

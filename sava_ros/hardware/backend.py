@@ -31,16 +31,27 @@ from sava_ros.models.layout import LUMPED, StateLayout
 #: Every sensor channel a rig can have, in the order the serial protocol's SAMPLE and sensor mask use
 #: (bit k of the mask = channel k). Units: strokes m, stroke rates m/s, dP Pa, accelerations m/s^2, areas m^2.
 CHANNELS: tuple[str, ...] = (
-    "stroke_seat", "stroke_suspension",
-    "stroke_rate_seat", "stroke_rate_suspension",
-    "dp_seat", "dp_suspension",
-    "acc_seat", "acc_sprung", "acc_unsprung",
-    "area_seat", "area_suspension",
+    "stroke_seat",
+    "stroke_suspension",
+    "stroke_rate_seat",
+    "stroke_rate_suspension",
+    "dp_seat",
+    "dp_suspension",
+    "acc_seat",
+    "acc_sprung",
+    "acc_unsprung",
+    "area_seat",
+    "area_suspension",
 )
 #: Bodies with an accelerometer channel, in CHANNELS order (names as in ``StateLayout.bodies``).
 ACCEL_BODIES: tuple[str, str, str] = ("seat", "sprung", "unsprung")
-_SLICES = {"stroke": slice(0, 2), "stroke_rate": slice(2, 4), "pressure": slice(4, 6),
-           "acceleration": slice(6, 9), "valve_area": slice(9, 11)}
+_SLICES = {
+    "stroke": slice(0, 2),
+    "stroke_rate": slice(2, 4),
+    "pressure": slice(4, 6),
+    "acceleration": slice(6, 9),
+    "valve_area": slice(9, 11),
+}
 
 
 def _frozen(a: Any, n: int, name: str) -> np.ndarray:
@@ -78,14 +89,20 @@ class Sample:
             object.__setattr__(self, name, _frozen(getattr(self, name), sl.stop - sl.start, name))
 
     @classmethod
-    def from_channels(cls, values: np.ndarray, *, t_device_ns: int, t_host_ns: int, seq: int = 0,
-                      cmd_seq: int | None = None) -> Sample:
+    def from_channels(
+        cls, values: np.ndarray, *, t_device_ns: int, t_host_ns: int, seq: int = 0, cmd_seq: int | None = None
+    ) -> Sample:
         """A sample from the (len(CHANNELS),) vector in CHANNELS order."""
         v = np.asarray(values, dtype=float)
         if v.shape != (len(CHANNELS),):
             raise ValueError(f"expected {len(CHANNELS)} channel values, got shape {v.shape}")
-        return cls(t_device_ns=t_device_ns, t_host_ns=t_host_ns, seq=seq, cmd_seq=cmd_seq,
-                   **{name: v[sl] for name, sl in _SLICES.items()})
+        return cls(
+            t_device_ns=t_device_ns,
+            t_host_ns=t_host_ns,
+            seq=seq,
+            cmd_seq=cmd_seq,
+            **{name: v[sl] for name, sl in _SLICES.items()},
+        )
 
     def channels(self) -> np.ndarray:
         """The (len(CHANNELS),) vector in CHANNELS order (inverse of :meth:`from_channels`)."""
@@ -148,8 +165,9 @@ class ValveBackend(Protocol):
 
     def __enter__(self) -> Self: ...
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None: ...
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None: ...
 
 
 class BackendBase(ABC):
@@ -165,8 +183,9 @@ class BackendBase(ABC):
         self.open()
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.close()
 
 
@@ -216,13 +235,13 @@ BACKENDS: dict[str, Callable[..., ValveBackend]] = {"sim": _sim, "serial": _seri
 def _user_class(spec: str) -> Callable[..., Any]:
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr:
-        raise HardwareError(f"unknown backend {spec!r}; use one of {', '.join(BACKENDS)} or "
-                            "'package.module:ClassName'")
+        raise HardwareError(f"unknown backend {spec!r}; use one of {', '.join(BACKENDS)} or 'package.module:ClassName'")
     try:
         module = importlib.import_module(module_name)
     except ImportError as err:
-        raise HardwareError(f"backend {spec!r}: cannot import module {module_name!r} ({err}); is it "
-                            "installed in this environment?") from err
+        raise HardwareError(
+            f"backend {spec!r}: cannot import module {module_name!r} ({err}); is it installed in this environment?"
+        ) from err
     try:
         cls: Callable[..., Any] = getattr(module, attr)
     except AttributeError as err:
@@ -240,10 +259,12 @@ def make_backend(spec: str, **options: Any) -> ValveBackend:
     try:
         backend = factory(**options)
     except TypeError as err:
-        raise HardwareError(f"backend {spec!r} does not take these options ({err}); "
-                            "check the option names") from err
-    missing = [m for m in ("open", "close", "write_areas", "read_sample", "faults", "diagnostics",
-                           "__enter__", "__exit__") if not callable(getattr(backend, m, None))]
+        raise HardwareError(f"backend {spec!r} does not take these options ({err}); check the option names") from err
+    missing = [
+        m
+        for m in ("open", "close", "write_areas", "read_sample", "faults", "diagnostics", "__enter__", "__exit__")
+        if not callable(getattr(backend, m, None))
+    ]
     if missing:
         raise HardwareError(f"backend {spec!r} is not a ValveBackend: it lacks {', '.join(missing)}")
     return backend

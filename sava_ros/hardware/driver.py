@@ -34,8 +34,15 @@ class DriverLoop:
     the next poll, or overruns in the backend's own bounded queue).
     """
 
-    def __init__(self, params: PlantParams, backend: ValveBackend, *, command_timeout: float,
-                 failsafe_areas: Sequence[float] | None = None, max_samples_per_poll: int = 100) -> None:
+    def __init__(
+        self,
+        params: PlantParams,
+        backend: ValveBackend,
+        *,
+        command_timeout: float,
+        failsafe_areas: Sequence[float] | None = None,
+        max_samples_per_poll: int = 100,
+    ) -> None:
         self.params = params
         self.backend = backend
         self.layout = layout_for(params.model)
@@ -83,9 +90,14 @@ class DriverLoop:
         g = self.guard.status(now_s)
         lat = self.latency.percentiles()
         values: dict[str, object] = {
-            "samples": self.samples, "writes": self.writes, "guard_state": g.state.value,
-            "commands_accepted": g.accepted, "commands_clamped": g.clamped, "watchdog_timeouts": g.timeouts,
-            "latency_p50_ms": round(1e3 * lat["p50"], 4), "latency_p99_ms": round(1e3 * lat["p99"], 4),
+            "samples": self.samples,
+            "writes": self.writes,
+            "guard_state": g.state.value,
+            "commands_accepted": g.accepted,
+            "commands_clamped": g.clamped,
+            "watchdog_timeouts": g.timeouts,
+            "latency_p50_ms": round(1e3 * lat["p50"], 4),
+            "latency_p99_ms": round(1e3 * lat["p99"], 4),
             "latency_max_ms": round(1e3 * lat["max"], 4),
             **{f"rejected_{reason}": n for reason, n in sorted(g.rejected.items())},
             **{f"faults_{code}": n for code, n in sorted(self.fault_counts.items())},

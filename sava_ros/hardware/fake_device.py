@@ -59,14 +59,31 @@ class FakeDevice:
     ``control_rate / sample_rate`` steps with the held valve areas, so plant time follows wall time.
     """
 
-    def __init__(self, fd: int, *, mode: FaultMode | str = FaultMode.NORMAL, params: PlantParams | None = None,
-                 road: str = "swell", road_duration: float = 60.0, sample_rate_hz: int = 200,
-                 command_timeout_ms: int = 100, late_delay: float = 0.5, corrupt_every: int = 10, reset_after: int = 50,
-                 silent_after: int = 50, sensor_mask: int = ALL_CHANNELS, device_id: int = 0x5A7A0001,
-                 seed: int = 0) -> None:
-        for name, value, low in (("sample_rate_hz", sample_rate_hz, 1), ("command_timeout_ms", command_timeout_ms, 1),
-                                 ("corrupt_every", corrupt_every, 1), ("reset_after", reset_after, 1),
-                                 ("silent_after", silent_after, 0)):
+    def __init__(
+        self,
+        fd: int,
+        *,
+        mode: FaultMode | str = FaultMode.NORMAL,
+        params: PlantParams | None = None,
+        road: str = "swell",
+        road_duration: float = 60.0,
+        sample_rate_hz: int = 200,
+        command_timeout_ms: int = 100,
+        late_delay: float = 0.5,
+        corrupt_every: int = 10,
+        reset_after: int = 50,
+        silent_after: int = 50,
+        sensor_mask: int = ALL_CHANNELS,
+        device_id: int = 0x5A7A0001,
+        seed: int = 0,
+    ) -> None:
+        for name, value, low in (
+            ("sample_rate_hz", sample_rate_hz, 1),
+            ("command_timeout_ms", command_timeout_ms, 1),
+            ("corrupt_every", corrupt_every, 1),
+            ("reset_after", reset_after, 1),
+            ("silent_after", silent_after, 0),
+        ):
             if not value >= low:
                 raise ParameterError(name, f"must be >= {low}, got {value!r}")
         self.fd = fd
@@ -115,10 +132,18 @@ class FakeDevice:
         return int((time.monotonic() - self.t0) * 1e6)
 
     def _hello(self) -> P.Hello:
-        return P.Hello(device_id=self.device_id, boot_id=self.boot_id, firmware=(0, 9, 0),
-                       sensor_mask=self.sensor_mask, sample_rate_hz=self.sample_rate_hz,
-                       command_timeout_ms=self.command_timeout_ms, area_min=tuple(self.area_min),
-                       area_max=tuple(self.area_max), failsafe=tuple(self.failsafe), major=self.major)
+        return P.Hello(
+            device_id=self.device_id,
+            boot_id=self.boot_id,
+            firmware=(0, 9, 0),
+            sensor_mask=self.sensor_mask,
+            sample_rate_hz=self.sample_rate_hz,
+            command_timeout_ms=self.command_timeout_ms,
+            area_min=tuple(self.area_min),
+            area_max=tuple(self.area_max),
+            failsafe=tuple(self.failsafe),
+            major=self.major,
+        )
 
     def _status(self) -> int:
         return int(P.Status.FAILSAFE) if self._in_failsafe() else 0
@@ -153,7 +178,8 @@ class FakeDevice:
             msg = P.decode(frame)
         except ProtocolError as err:
             reason = {"type": P.NakReason.UNKNOWN_TYPE, "value": P.NakReason.BAD_VALUE}.get(
-                err.reason, P.NakReason.BAD_LENGTH)
+                err.reason, P.NakReason.BAD_LENGTH
+            )
             self._send(P.Nak(frame.seq, frame.type, reason))
             return
         if isinstance(msg, P.HelloRequest):
@@ -198,8 +224,15 @@ class FakeDevice:
             self.sim.write_areas(areas, 0.0)
         while self.sim.read_sample(0.0) is not None:
             pass  # the sim queues one sample per step; the device samples once per period
-        self._send(P.SampleMsg.from_channels(self.sim.channels(), t_us=self._t_us(), cmd_seq=self.last_cmd_seq,
-                                             status=self._status(), mask=self.sensor_mask))
+        self._send(
+            P.SampleMsg.from_channels(
+                self.sim.channels(),
+                t_us=self._t_us(),
+                cmd_seq=self.last_cmd_seq,
+                status=self._status(),
+                mask=self.sensor_mask,
+            )
+        )
         self.samples_sent += 1
         if self.mode is FaultMode.RESET and not self._has_reset and self.samples_sent >= self.reset_after:
             self._has_reset = True
@@ -229,8 +262,9 @@ class FakeDevice:
             if now >= next_beat:
                 next_beat = now + HEARTBEAT_PERIOD
                 if self.session:
-                    self._send(P.Heartbeat(self._t_us(), self._status(),
-                                           min(self.parser.counters.corrupt_total, 0xFFFF)))
+                    self._send(
+                        P.Heartbeat(self._t_us(), self._status(), min(self.parser.counters.corrupt_total, 0xFFFF))
+                    )
             if now >= next_tick:
                 self._tick()
                 next_tick = max(next_tick + period, now)
@@ -255,8 +289,9 @@ class FakeDeviceThread:
         self.master, self.slave, self.port = open_pty()
         self.device = FakeDevice(self.master, **options)  # type: ignore[arg-type]
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self.device.serve, args=(self._stop,), daemon=True,
-                                        name="sava-fake-device")
+        self._thread = threading.Thread(
+            target=self.device.serve, args=(self._stop,), daemon=True, name="sava-fake-device"
+        )
 
     def __enter__(self) -> FakeDeviceThread:
         self._thread.start()
@@ -271,8 +306,11 @@ class FakeDeviceThread:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sava_ros.hardware.fake_device", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m sava_ros.hardware.fake_device",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     where = ap.add_mutually_exclusive_group(required=True)
     where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal; print its path")
     ap.add_argument("--mode", choices=[m.value for m in FaultMode], default="normal")
@@ -288,10 +326,19 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     master, slave, path = open_pty()
     try:
-        device = FakeDevice(master, mode=args.mode, road=args.road, road_duration=args.road_duration,
-                            sample_rate_hz=args.rate, command_timeout_ms=args.command_timeout_ms,
-                            late_delay=args.late_delay, corrupt_every=args.corrupt_every,
-                            reset_after=args.reset_after, silent_after=args.silent_after, seed=args.seed)
+        device = FakeDevice(
+            master,
+            mode=args.mode,
+            road=args.road,
+            road_duration=args.road_duration,
+            sample_rate_hz=args.rate,
+            command_timeout_ms=args.command_timeout_ms,
+            late_delay=args.late_delay,
+            corrupt_every=args.corrupt_every,
+            reset_after=args.reset_after,
+            silent_after=args.silent_after,
+            seed=args.seed,
+        )
     except SavaError as err:
         os.close(master)
         os.close(slave)

@@ -102,7 +102,7 @@ def cobs_decode(encoded: bytes) -> bytes:
         end = i + code
         if end > n:
             raise ProtocolError("COBS: code byte points past the end of the frame", reason="cobs")
-        out += encoded[i + 1:end]
+        out += encoded[i + 1 : end]
         i = end
         if code != 0xFF and i < n:
             out.append(0)
@@ -142,13 +142,12 @@ def decode_frame(encoded: bytes) -> Frame:
     if len(body) < _HEADER.size + _CRC.size:
         raise ProtocolError(f"frame of {len(body)} bytes is shorter than header + CRC", reason="short")
     (crc,) = _CRC.unpack_from(body, len(body) - _CRC.size)
-    if crc32(body[:-_CRC.size]) != crc:
+    if crc32(body[: -_CRC.size]) != crc:
         raise ProtocolError("CRC mismatch", reason="crc")
     msg_type, seq, length = _HEADER.unpack_from(body)
     if length != len(body) - _HEADER.size - _CRC.size:
-        raise ProtocolError(f"length field {length} does not match the {len(body) - 8} payload bytes",
-                            reason="length")
-    return Frame(msg_type, seq, bytes(body[_HEADER.size:-_CRC.size]))
+        raise ProtocolError(f"length field {length} does not match the {len(body) - 8} payload bytes", reason="length")
+    return Frame(msg_type, seq, bytes(body[_HEADER.size : -_CRC.size]))
 
 
 @dataclass
@@ -272,23 +271,43 @@ class Hello:
 
     def payload(self) -> bytes:
         n = self.n_valves
-        head = self._S.pack(self.major, self.minor, self.device_id, self.boot_id, *self.firmware, n,
-                            self.onoff_mask, self.sensor_mask, self.sample_rate_hz,
-                            self.command_timeout_ms)
+        head = self._S.pack(
+            self.major,
+            self.minor,
+            self.device_id,
+            self.boot_id,
+            *self.firmware,
+            n,
+            self.onoff_mask,
+            self.sensor_mask,
+            self.sample_rate_hz,
+            self.command_timeout_ms,
+        )
         return head + struct.pack(f"<{3 * n}f", *self.area_min, *self.area_max, *self.failsafe)
 
     @classmethod
     def from_payload(cls, payload: bytes) -> Hello:
         if len(payload) < cls._S.size:
             raise ProtocolError(f"HELLO payload of {len(payload)} bytes is shorter than {cls._S.size}")
-        (major, minor, device_id, boot_id, fw_major, fw_minor, fw_patch, n, onoff, mask, rate,
-         timeout) = cls._S.unpack_from(payload)
+        (major, minor, device_id, boot_id, fw_major, fw_minor, fw_patch, n, onoff, mask, rate, timeout) = (
+            cls._S.unpack_from(payload)
+        )
         _check_len(payload, cls._S.size + 12 * n, "HELLO")
         areas = struct.unpack_from(f"<{3 * n}f", payload, cls._S.size)
-        return cls(device_id=device_id, boot_id=boot_id, firmware=(fw_major, fw_minor, fw_patch),
-                   sensor_mask=mask, sample_rate_hz=rate, command_timeout_ms=timeout, area_min=areas[:n],
-                   area_max=areas[n:2 * n], failsafe=areas[2 * n:], onoff_mask=onoff, major=major,
-                   minor=minor)
+        return cls(
+            device_id=device_id,
+            boot_id=boot_id,
+            firmware=(fw_major, fw_minor, fw_patch),
+            sensor_mask=mask,
+            sample_rate_hz=rate,
+            command_timeout_ms=timeout,
+            area_min=areas[:n],
+            area_max=areas[n : 2 * n],
+            failsafe=areas[2 * n :],
+            onoff_mask=onoff,
+            major=major,
+            minor=minor,
+        )
 
 
 @dataclass(frozen=True)
@@ -355,8 +374,7 @@ class SampleMsg:
             raise ValueError(f"{len(self.values)} values for a mask of {_popcount(self.mask)} channels")
 
     @classmethod
-    def from_channels(cls, channels: np.ndarray, *, t_us: int, cmd_seq: int, status: int,
-                      mask: int) -> SampleMsg:
+    def from_channels(cls, channels: np.ndarray, *, t_us: int, cmd_seq: int, status: int, mask: int) -> SampleMsg:
         """From a full (len(CHANNELS),) vector; only the channels in ``mask`` are sent."""
         picked = [float(channels[k]) for k in range(len(CHANNELS)) if mask >> k & 1]
         return cls(t_us=t_us, cmd_seq=cmd_seq, status=status, mask=mask, values=tuple(picked))
@@ -370,7 +388,8 @@ class SampleMsg:
 
     def payload(self) -> bytes:
         return self._S.pack(self.t_us, self.cmd_seq, self.status, self.mask) + struct.pack(
-            f"<{len(self.values)}f", *self.values)
+            f"<{len(self.values)}f", *self.values
+        )
 
     @classmethod
     def from_payload(cls, payload: bytes) -> SampleMsg:
@@ -426,7 +445,7 @@ class FaultMsg:
         if len(payload) < cls._S.size:
             raise ProtocolError(f"FAULT payload of {len(payload)} bytes is shorter than {cls._S.size}")
         t_us, code, active = cls._S.unpack_from(payload)
-        return cls(t_us, code, bool(active), payload[cls._S.size:].decode("utf-8", errors="replace"))
+        return cls(t_us, code, bool(active), payload[cls._S.size :].decode("utf-8", errors="replace"))
 
 
 @dataclass(frozen=True)
@@ -468,8 +487,7 @@ class Nak:
 
 Message = HelloRequest | Hello | Command | HostHeartbeat | SampleMsg | Heartbeat | FaultMsg | Ack | Nak
 MESSAGES: dict[int, type[Message]] = {
-    cls.TYPE: cls for cls in (HelloRequest, Hello, Command, HostHeartbeat, SampleMsg, Heartbeat, FaultMsg,
-                              Ack, Nak)
+    cls.TYPE: cls for cls in (HelloRequest, Hello, Command, HostHeartbeat, SampleMsg, Heartbeat, FaultMsg, Ack, Nak)
 }
 
 

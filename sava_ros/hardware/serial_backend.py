@@ -52,8 +52,9 @@ _BITS_PER_BYTE = 10
 def sample_frame_bytes(sensor_mask: int) -> int:
     """Bytes on the wire of one SAMPLE with this sensor mask (delimiters included; COBS adds exactly one
     byte to a frame shorter than 254 bytes)."""
-    return len(P.encode(P.SampleMsg.from_channels(np.ones(len(CHANNELS)), t_us=1, cmd_seq=1, status=0,
-                                                  mask=sensor_mask), 1))
+    return len(
+        P.encode(P.SampleMsg.from_channels(np.ones(len(CHANNELS)), t_us=1, cmd_seq=1, status=0, mask=sensor_mask), 1)
+    )
 
 
 def device_mismatches(hello: P.Hello, params: PlantParams, *, failsafe: np.ndarray | None = None) -> list[str]:
@@ -67,9 +68,11 @@ def device_mismatches(hello: P.Hello, params: PlantParams, *, failsafe: np.ndarr
     lim = hyd.area_limits(params)
     fs = np.asarray(hyd.passive_areas(params) if failsafe is None else failsafe, dtype=float)
     for i, name in enumerate(VALVE_ENTRIES[: hello.n_valves]):
-        for what, dev, host in (("minimum area", hello.area_min[i], lim[i, 0]),
-                                ("maximum area", hello.area_max[i], lim[i, 1]),
-                                ("fail-safe area", hello.failsafe[i], fs[i])):
+        for what, dev, host in (
+            ("minimum area", hello.area_min[i], lim[i, 0]),
+            ("maximum area", hello.area_max[i], lim[i, 1]),
+            ("fail-safe area", hello.failsafe[i], fs[i]),
+        ):
             if not math.isclose(dev, host, rel_tol=AREA_RTOL):
                 out.append(f"{name}: device {what} {dev:.4g} m^2, host {host:.4g} m^2")
     return out
@@ -86,14 +89,26 @@ class SerialBackend(BackendBase):
     :class:`DeviceResetError` (for experiments that a reset invalidates) instead of carrying on.
     """
 
-    def __init__(self, port: str, *, baudrate: int = SerialOptions.baudrate,
-                 read_timeout: float = SerialOptions.read_timeout,
-                 handshake_timeout: float = SerialOptions.handshake_timeout,
-                 silence_timeout: float = SerialOptions.silence_timeout, max_queue: int = SerialOptions.max_queue,
-                 on_reset: ResetPolicy | str = SerialOptions.on_reset) -> None:
-        self.options = SerialOptions(port=port, baudrate=baudrate, read_timeout=read_timeout,
-                                     handshake_timeout=handshake_timeout, silence_timeout=silence_timeout,
-                                     max_queue=max_queue, on_reset=ResetPolicy(on_reset))
+    def __init__(
+        self,
+        port: str,
+        *,
+        baudrate: int = SerialOptions.baudrate,
+        read_timeout: float = SerialOptions.read_timeout,
+        handshake_timeout: float = SerialOptions.handshake_timeout,
+        silence_timeout: float = SerialOptions.silence_timeout,
+        max_queue: int = SerialOptions.max_queue,
+        on_reset: ResetPolicy | str = SerialOptions.on_reset,
+    ) -> None:
+        self.options = SerialOptions(
+            port=port,
+            baudrate=baudrate,
+            read_timeout=read_timeout,
+            handshake_timeout=handshake_timeout,
+            silence_timeout=silence_timeout,
+            max_queue=max_queue,
+            on_reset=ResetPolicy(on_reset),
+        )
         self.port = port
         self.baudrate = baudrate
         self.read_timeout = read_timeout
@@ -126,9 +141,18 @@ class SerialBackend(BackendBase):
         self._boot_id: int | None = None
         self._device_id: int | None = None
         self._reset_reported = False
-        self.counters = {"samples": 0, "overruns": 0, "seq_gaps": 0, "resets": 0, "commands": 0,
-                         "commands_skipped": 0, "naks": 0, "device_faults": 0, "protocol_errors": 0,
-                         "silences": 0}
+        self.counters = {
+            "samples": 0,
+            "overruns": 0,
+            "seq_gaps": 0,
+            "resets": 0,
+            "commands": 0,
+            "commands_skipped": 0,
+            "naks": 0,
+            "device_faults": 0,
+            "protocol_errors": 0,
+            "silences": 0,
+        }
         self._device_rx_corrupt = 0
         self._cmd_rtt = float("nan")
         self._parser = P.FrameParser()
@@ -145,8 +169,10 @@ class SerialBackend(BackendBase):
             self._ser.reset_input_buffer()
         except (serial.SerialException, OSError, ValueError) as err:
             self._ser = None
-            raise HardwareError(f"cannot open serial port {self.port!r}: {err}; check the device is "
-                                "plugged in, the path, and that you may use it (group dialout)") from err
+            raise HardwareError(
+                f"cannot open serial port {self.port!r}: {err}; check the device is "
+                "plugged in, the path, and that you may use it (group dialout)"
+            ) from err
         self._stop.clear()
         self._thread = threading.Thread(target=self._reader, name=f"sava-serial-{self.port}", daemon=True)
         self._thread.start()
@@ -164,7 +190,8 @@ class SerialBackend(BackendBase):
                 raise DeviceTimeoutError(
                     f"no HELLO from {self.port} within {self.handshake_timeout} s: is the device powered, on "
                     f"this port, at {self.baudrate} baud, and running SAVA protocol "
-                    f"v{P.PROTOCOL_MAJOR} firmware? (raise handshake_timeout for slow boots)")
+                    f"v{P.PROTOCOL_MAJOR} firmware? (raise handshake_timeout for slow boots)"
+                )
             self._send_hello_req()  # the device may still be booting: ask again
         if self._fatal is not None:
             raise self._fatal
@@ -240,21 +267,30 @@ class SerialBackend(BackendBase):
     def diagnostics(self) -> dict[str, str]:
         with self._cond:
             d = self.device
-            out = {"backend": "serial", "port": self.port, "session": str(d is not None),
-                   "silent": str(self._silent), "frames_ok": str(self._parser.counters.frames),
-                   "frames_corrupt": str(self._parser.counters.corrupt_total),
-                   "bytes_discarded": str(self._parser.counters.bytes_discarded),
-                   "device_rx_corrupt": str(self._device_rx_corrupt),
-                   "device_failsafe": str(self._failsafe),
-                   "command_rtt_ms": f"{self._cmd_rtt * 1e3:.3f}",
-                   **{k: str(v) for k, v in self.counters.items()}}
+            out = {
+                "backend": "serial",
+                "port": self.port,
+                "session": str(d is not None),
+                "silent": str(self._silent),
+                "frames_ok": str(self._parser.counters.frames),
+                "frames_corrupt": str(self._parser.counters.corrupt_total),
+                "bytes_discarded": str(self._parser.counters.bytes_discarded),
+                "device_rx_corrupt": str(self._device_rx_corrupt),
+                "device_failsafe": str(self._failsafe),
+                "command_rtt_ms": f"{self._cmd_rtt * 1e3:.3f}",
+                **{k: str(v) for k, v in self.counters.items()},
+            }
         if d is not None:
-            out |= {"device_id": f"{d.device_id:#010x}", "boot_id": f"{d.boot_id:#010x}",
-                    "firmware": ".".join(map(str, d.firmware)), "protocol": f"{d.major}.{d.minor}",
-                    "sample_rate_hz": str(d.sample_rate_hz),
-                    "line_load_percent": f"{self.line_load(d) * 100:.0f}",
-                    "device_command_timeout_ms": str(d.command_timeout_ms),
-                    "sensors": ",".join(c for k, c in enumerate(CHANNELS) if d.sensor_mask >> k & 1)}
+            out |= {
+                "device_id": f"{d.device_id:#010x}",
+                "boot_id": f"{d.boot_id:#010x}",
+                "firmware": ".".join(map(str, d.firmware)),
+                "protocol": f"{d.major}.{d.minor}",
+                "sample_rate_hz": str(d.sample_rate_hz),
+                "line_load_percent": f"{self.line_load(d) * 100:.0f}",
+                "device_command_timeout_ms": str(d.command_timeout_ms),
+                "sensors": ",".join(c for k, c in enumerate(CHANNELS) if d.sensor_mask >> k & 1),
+            }
         return out
 
     def line_load(self, hello: P.Hello) -> float:
@@ -304,8 +340,11 @@ class SerialBackend(BackendBase):
                     self._on_frame(frame, now)
                 dropped = self._parser.counters.corrupt_total - before
                 if dropped:
-                    self._fault(FaultCode.CORRUPT, f"{dropped} corrupt frame(s) dropped "
-                                f"({dict(self._parser.counters.corrupt)} so far)", limited=True)
+                    self._fault(
+                        FaultCode.CORRUPT,
+                        f"{dropped} corrupt frame(s) dropped ({dict(self._parser.counters.corrupt)} so far)",
+                        limited=True,
+                    )
             self._check_silence(now)
 
     def _check_silence(self, now: float) -> None:
@@ -313,8 +352,10 @@ class SerialBackend(BackendBase):
             if not self._silent:
                 self._silent = True
                 self.counters["silences"] += 1
-                self._fault(FaultCode.SILENCE, f"no frame from the device for {self.silence_timeout} s; "
-                            "samples stopped, asking for a new HELLO")
+                self._fault(
+                    FaultCode.SILENCE,
+                    f"no frame from the device for {self.silence_timeout} s; samples stopped, asking for a new HELLO",
+                )
             if now - self._last_hello_req > self.silence_timeout:
                 self._send_hello_req()  # recovers a device that reset and whose HELLO was lost
 
@@ -327,8 +368,12 @@ class SerialBackend(BackendBase):
             self._fault(FaultCode.PROTOCOL, f"undecodable frame: {err}", limited=True)
             return
         if not frame.type & 0x80:
-            self._fault(FaultCode.PROTOCOL, f"received a host message ({P.MsgType(frame.type).name}): is "
-                        "the line echoing? (a tty not in raw mode, a loopback)", limited=True)
+            self._fault(
+                FaultCode.PROTOCOL,
+                f"received a host message ({P.MsgType(frame.type).name}): is "
+                "the line echoing? (a tty not in raw mode, a loopback)",
+                limited=True,
+            )
             return
         if isinstance(msg, P.Hello):
             self._on_hello(msg, frame.seq)
@@ -360,8 +405,7 @@ class SerialBackend(BackendBase):
                 self.device = None
             self._fail(problem)
             return
-        reset = self._boot_id is not None and (hello.boot_id, hello.device_id) != (self._boot_id,
-                                                                                   self._device_id)
+        reset = self._boot_id is not None and (hello.boot_id, hello.device_id) != (self._boot_id, self._device_id)
         with self._cond:
             self.device = hello
             self._rx_seq, self._rx_t_us, self._failsafe = seq, None, None
@@ -380,21 +424,29 @@ class SerialBackend(BackendBase):
             err = VersionMismatchError(
                 f"device on {self.port} speaks protocol {hello.major}.{hello.minor}, this host "
                 f"{P.PROTOCOL_MAJOR}.{P.PROTOCOL_MINOR}: flash firmware for protocol {P.PROTOCOL_MAJOR}.x "
-                "or install the sava_ros release matching the firmware")
+                "or install the sava_ros release matching the firmware"
+            )
             self._fault(FaultCode.VERSION, str(err))
             return err
         if hello.n_valves != N_VALVES:
-            return HardwareError(f"device on {self.port} reports {hello.n_valves} valves; sava_ros drives "
-                                 f"{N_VALVES} (seat, suspension)")
+            return HardwareError(
+                f"device on {self.port} reports {hello.n_valves} valves; sava_ros drives {N_VALVES} (seat, suspension)"
+            )
         return None
 
     def _report_reset(self, why: str) -> None:
         self.counters["resets"] += 1
-        self._fault(FaultCode.RESET, f"device reset: {why}; session restarted, the device is at its "
-                    "fail-safe opening until the next command")
+        self._fault(
+            FaultCode.RESET,
+            f"device reset: {why}; session restarted, the device is at its fail-safe opening until the next command",
+        )
         if self.on_reset is ResetPolicy.RAISE:
-            self._fail(DeviceResetError(f"device on {self.port} reset during the run ({why}); "
-                                        "on_reset='raise' stops here: close and reopen to go on"))
+            self._fail(
+                DeviceResetError(
+                    f"device on {self.port} reset during the run ({why}); "
+                    "on_reset='raise' stops here: close and reopen to go on"
+                )
+            )
 
     def _restart_session(self, why: str) -> None:
         """A reset the HELLO did not announce (clock went backwards): drop the session, ask again."""
@@ -429,13 +481,13 @@ class SerialBackend(BackendBase):
             slot = self._rtt[cmd_seq % _RTT_SLOTS]
             if slot[0] == cmd_seq:
                 self._cmd_rtt = now - slot[1]
-        sample = Sample.from_channels(msg.channels(), t_device_ns=msg.t_us * 1000, t_host_ns=time.time_ns(),
-                                      seq=seq, cmd_seq=cmd_seq)
+        sample = Sample.from_channels(
+            msg.channels(), t_device_ns=msg.t_us * 1000, t_host_ns=time.time_ns(), seq=seq, cmd_seq=cmd_seq
+        )
         with self._cond:
             if len(self._samples) == self._samples.maxlen:
                 self.counters["overruns"] += 1
-                self._fault(FaultCode.OVERRUN, "unread samples dropped: read_sample is called too rarely",
-                            limited=True)
+                self._fault(FaultCode.OVERRUN, "unread samples dropped: read_sample is called too rarely", limited=True)
             self._samples.append(sample)
             self.counters["samples"] += 1
             self._cond.notify_all()
@@ -443,23 +495,26 @@ class SerialBackend(BackendBase):
     def _on_status(self, status: int) -> None:
         failsafe = bool(status & P.Status.FAILSAFE)
         if failsafe and self._failsafe is False:
-            self._fault(FaultCode.FAILSAFE, "the device went to its fail-safe opening: no command within its "
-                        f"{self.device.command_timeout_ms if self.device else '?'} ms watchdog")
+            self._fault(
+                FaultCode.FAILSAFE,
+                "the device went to its fail-safe opening: no command within its "
+                f"{self.device.command_timeout_ms if self.device else '?'} ms watchdog",
+            )
         self._failsafe = failsafe
 
     def _on_nak(self, nak: P.Nak) -> None:
         self.counters["naks"] += 1
         reason = P.NakReason(nak.reason).name if nak.reason in P.NakReason._value2member_map_ else nak.reason
         kind = P.MsgType(nak.type).name if nak.type in P.MsgType._value2member_map_ else f"{nak.type:#04x}"
-        self._fault(FaultCode.NAK, f"device refused {kind} seq {nak.seq}: {reason}", device_code=nak.reason,
-                    limited=True)
+        self._fault(
+            FaultCode.NAK, f"device refused {kind} seq {nak.seq}: {reason}", device_code=nak.reason, limited=True
+        )
         if nak.reason == P.NakReason.NO_SESSION and time.monotonic() - self._last_hello_req > 0.1:
             self._send_hello_req()  # it lost the session (a reset whose HELLO we missed): the HELLO tells
 
     # ------------------------------------------------------------------------------------ bookkeeping
 
-    def _fault(self, code: FaultCode, message: str, *, device_code: int | None = None,
-               limited: bool = False) -> None:
+    def _fault(self, code: FaultCode, message: str, *, device_code: int | None = None, limited: bool = False) -> None:
         now = time.monotonic()
         with self._cond:
             if limited and now - self._last_fault_t.get(code, -np.inf) < FAULT_REPEAT_INTERVAL:

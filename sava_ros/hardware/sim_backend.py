@@ -35,13 +35,22 @@ class SimBackend(BackendBase):
     Defaults are those of :class:`~sava_ros.hardware.options.SimOptions`.
     """
 
-    def __init__(self, params: PlantParams | None = None, *, road: str | RoadProfile = SimOptions.road,
-                 speed_kmh: float = SimOptions.speed_kmh, duration: float = SimOptions.duration,
-                 seed: int = SimOptions.seed, noise: Mapping[str, float] | None = None,
-                 valve_feedback: bool = SimOptions.valve_feedback, x0: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        params: PlantParams | None = None,
+        *,
+        road: str | RoadProfile = SimOptions.road,
+        speed_kmh: float = SimOptions.speed_kmh,
+        duration: float = SimOptions.duration,
+        seed: int = SimOptions.seed,
+        noise: Mapping[str, float] | None = None,
+        valve_feedback: bool = SimOptions.valve_feedback,
+        x0: np.ndarray | None = None,
+    ) -> None:
         self.params = PlantParams() if params is None else params
-        self.road = make_road(road, speed_kmh=speed_kmh, duration=duration, seed=seed) \
-            if isinstance(road, str) else road
+        self.road = (
+            make_road(road, speed_kmh=speed_kmh, duration=duration, seed=seed) if isinstance(road, str) else road
+        )
         self._noise_std = np.zeros(len(CHANNELS))
         for name, std in (noise or {}).items():
             if name not in CHANNELS:
@@ -85,8 +94,13 @@ class SimBackend(BackendBase):
         return []  # the simulated rig is healthy; the fake serial device simulates faults
 
     def diagnostics(self) -> dict[str, str]:
-        return {"backend": "sim", "model": str(self.params.model), "road": self.road.name,
-                "steps": str(self.plant.step_index), "sim_time_s": f"{self.plant.t:.6f}"}
+        return {
+            "backend": "sim",
+            "model": str(self.params.model),
+            "road": self.road.name,
+            "steps": str(self.plant.step_index),
+            "sim_time_s": f"{self.plant.t:.6f}",
+        }
 
     def channels(self) -> np.ndarray:
         """The noise-free (len(CHANNELS),) measurement of the current plant state."""
@@ -94,10 +108,16 @@ class SimBackend(BackendBase):
         k = {n: i for i, n in enumerate(st.names)}
         act = [k[n] for n in ACTUATOR_ENTRIES]
         area = st.position[[k[n] for n in VALVE_ENTRIES]] if self._valve_feedback else np.full(2, np.nan)
-        return np.concatenate([st.position[act], st.velocity[act], st.effort[act],
-                               st.effort[[k[b] for b in ACCEL_BODIES]], area])
+        return np.concatenate(
+            [st.position[act], st.velocity[act], st.effort[act], st.effort[[k[b] for b in ACCEL_BODIES]], area]
+        )
 
     def _measure(self) -> Sample:
         values = self.channels() + self._noise_std * self._rng.standard_normal(len(CHANNELS))
-        return Sample.from_channels(values, t_device_ns=ns_from_s(self.plant.t), t_host_ns=time.time_ns(),
-                                    seq=self.plant.step_index, cmd_seq=self.plant.step_index or None)
+        return Sample.from_channels(
+            values,
+            t_device_ns=ns_from_s(self.plant.t),
+            t_host_ns=time.time_ns(),
+            seq=self.plant.step_index,
+            cmd_seq=self.plant.step_index or None,
+        )

@@ -75,8 +75,10 @@ def linear_model(params: PlantParams, conductances: tuple[float, float] | None =
     else:
         h = params.human
         c_sum = h.c_h + h.c_b + s.c_a
-        va = row(x_b=h.k_b, x_a=-(h.k_h + h.k_b + s.k_a), x_h=h.k_h, v_b=h.c_b, v_h=h.c_h,
-                 x_s=s.k_a, v_s=s.c_a, dP1=-A1) / c_sum
+        va = (
+            row(x_b=h.k_b, x_a=-(h.k_h + h.k_b + s.k_a), x_h=h.k_h, v_b=h.c_b, v_h=h.c_h, x_s=s.k_a, v_s=s.c_a, dP1=-A1)
+            / c_sum
+        )
     f_seat = row(x_a=s.k_a, x_s=-s.k_a, v_s=-s.c_a, dP1=A1) + s.c_a * va  # force of the seat on m_s
     f_susp = row(x_s=v.k_s, x_u=-v.k_s, dP2=A2)
     acc_s = (f_seat - f_susp) / v.m_s

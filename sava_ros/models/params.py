@@ -21,12 +21,30 @@ from sava_ros.errors import ConfigFileError, ParameterError
 from sava_ros.models.layout import ModelKind
 
 
-def param_field(default: Any, unit: str, doc: str, *, gt: float | None = None, ge: float | None = None,
-       le: float | None = None, lt: float | None = None, source: str = "paper") -> Any:
+def param_field(
+    default: Any,
+    unit: str,
+    doc: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    source: str = "paper",
+) -> Any:
     """A dataclass field with its unit, doc, source and range in ``metadata``."""
-    meta = {"unit": unit, "doc": doc, "source": source, "gt": gt, "ge": ge, "le": le, "lt": lt,
-            # inclusive bounds for a ROS parameter range (the strict checks stay in __post_init__)
-            "min": ge if ge is not None else gt, "max": le if le is not None else lt}
+    meta = {
+        "unit": unit,
+        "doc": doc,
+        "source": source,
+        "gt": gt,
+        "ge": ge,
+        "le": le,
+        "lt": lt,
+        # inclusive bounds for a ROS parameter range (the strict checks stay in __post_init__)
+        "min": ge if ge is not None else gt,
+        "max": le if le is not None else lt,
+    }
     return field(default=default, metadata=meta)
 
 
@@ -59,8 +77,9 @@ class Validated:
                     value = enum_type(value)
                 except ValueError as err:
                     choices = ", ".join(str(e.value) for e in enum_type)
-                    raise ParameterError(f"{type(self).__name__}.{f.name}",
-                                         f"must be one of {choices}, got {value!r}") from err
+                    raise ParameterError(
+                        f"{type(self).__name__}.{f.name}", f"must be one of {choices}, got {value!r}"
+                    ) from err
                 object.__setattr__(self, f.name, value)
             if dataclasses.is_dataclass(value) or isinstance(value, Enum | str | bool):
                 continue
@@ -107,16 +126,16 @@ class HumanParams(Validated):
 
     def _check(self) -> None:
         if self.c_h + self.c_b <= 0:
-            raise ParameterError("HumanParams.c_h",
-                                 "c_h + c_b must be > 0 (the seat node is massless, Eq. 15)")
+            raise ParameterError("HumanParams.c_h", "c_h + c_b must be > 0 (the seat node is massless, Eq. 15)")
 
 
 @dataclass(frozen=True)
 class FluidParams(Validated):
     """Hydraulic fluid: the paper omits both values (see docs/model.md for the reasons)."""
 
-    beta: float = param_field(1.0e9, "Pa", "effective bulk modulus of the oil with entrained air", gt=0,
-                     source="assumed")
+    beta: float = param_field(
+        1.0e9, "Pa", "effective bulk modulus of the oil with entrained air", gt=0, source="assumed"
+    )
     rho: float = param_field(870.0, "kg/m^3", "oil density (ISO VG 32 mineral oil at 40 C)", gt=0, source="assumed")
 
 
@@ -128,15 +147,27 @@ class SavaParams(Validated):
     stroke: float = param_field(0.0381, "m", "total stroke (rattle space), centred on the static position", gt=0)
     C_d: float = param_field(0.842, "-", "orifice discharge coefficient", gt=0, le=1.0)
     A_vmax: float = param_field(0.9048e-5, "m^2", "maximum valve opening", gt=0)
-    A_vmin_ratio: float = param_field(1.0 / 3.0, "-", "minimum valve opening as a fraction of A_vmax: 1/3 gives "
-                             "the hard/soft force ratio of 9 of commercial semi-active dampers",
-                             gt=0, lt=1.0, source="assumed")
+    A_vmin_ratio: float = param_field(
+        1.0 / 3.0,
+        "-",
+        "minimum valve opening as a fraction of A_vmax: 1/3 gives "
+        "the hard/soft force ratio of 9 of commercial semi-active dampers",
+        gt=0,
+        lt=1.0,
+        source="assumed",
+    )
     V1: float = param_field(2.0e-5, "m^3", "chamber 1 volume at mid stroke incl. dead volume", gt=0, source="assumed")
     V2: float = param_field(2.0e-5, "m^3", "chamber 2 volume at mid stroke incl. dead volume", gt=0, source="assumed")
-    target_damping_ratio: float = param_field(0.22, "-", "damping ratio the valve held at its passive opening gives "
-                                     "(paper §5.1)", gt=0, lt=2.0)
-    end_stop_stiffness: float = param_field(0.0, "N/m", "stiffness of the end stops beyond +-stroke/2 (0 = no end "
-                                   "stops, as in the paper; violations are reported)", ge=0, source="assumed")
+    target_damping_ratio: float = param_field(
+        0.22, "-", "damping ratio the valve held at its passive opening gives (paper §5.1)", gt=0, lt=2.0
+    )
+    end_stop_stiffness: float = param_field(
+        0.0,
+        "N/m",
+        "stiffness of the end stops beyond +-stroke/2 (0 = no end stops, as in the paper; violations are reported)",
+        ge=0,
+        source="assumed",
+    )
 
     @property
     def A_vmin(self) -> float:
@@ -162,13 +193,25 @@ class IntegrationParams(Validated):
 
     control_rate_hz: float = param_field(1000.0, "Hz", "control (valve update) rate", gt=0, le=100_000.0)
     substeps: int = param_field(10, "-", "integration steps per control period", ge=1, le=10_000)
-    valve_lag_s: float = param_field(0.0, "s", "first-order valve time constant (0 = ideal valve, as in the paper)",
-                            ge=0, source="assumed")
-    linearisation_velocity: float = param_field(0.1, "m/s", "relative velocity amplitude of the equivalent "
-                                       "linearisation that sets the passive opening", gt=0, source="assumed")
-    orifice_law: OrificeLaw = field(default=OrificeLaw.TURBULENT, metadata={
-        "unit": "-", "doc": "turbulent (Eq. 4) or laminar (linear oracle)", "source": "paper",
-        "choices": [e.value for e in OrificeLaw]})
+    valve_lag_s: float = param_field(
+        0.0, "s", "first-order valve time constant (0 = ideal valve, as in the paper)", ge=0, source="assumed"
+    )
+    linearisation_velocity: float = param_field(
+        0.1,
+        "m/s",
+        "relative velocity amplitude of the equivalent linearisation that sets the passive opening",
+        gt=0,
+        source="assumed",
+    )
+    orifice_law: OrificeLaw = field(
+        default=OrificeLaw.TURBULENT,
+        metadata={
+            "unit": "-",
+            "doc": "turbulent (Eq. 4) or laminar (linear oracle)",
+            "source": "paper",
+            "choices": [e.value for e in OrificeLaw],
+        },
+    )
 
     @property
     def dt(self) -> float:
@@ -185,9 +228,15 @@ class IntegrationParams(Validated):
 class PlantParams(Validated):
     """Everything the plant needs: which model, the bodies, the two SAVAs, the fluid, the stepping."""
 
-    model: ModelKind = field(default=ModelKind.LUMPED, metadata={
-        "unit": "-", "doc": "lumped (TEST 1) or iso (TEST 2)", "source": "paper",
-        "choices": [e.value for e in ModelKind]})
+    model: ModelKind = field(
+        default=ModelKind.LUMPED,
+        metadata={
+            "unit": "-",
+            "doc": "lumped (TEST 1) or iso (TEST 2)",
+            "source": "paper",
+            "choices": [e.value for e in ModelKind],
+        },
+    )
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     seat: SeatParams = field(default_factory=SeatParams)
     human: HumanParams = field(default_factory=HumanParams)
@@ -240,13 +289,16 @@ def from_dict(cls: type[T], data: dict[str, Any], *, path: str = "") -> T:
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     not_names = [k for k in data if not isinstance(k, str)]
     if not_names:
-        raise ConfigFileError(f"{path or cls.__name__}: key {not_names[0]!r} is not a parameter name; "
-                              f"valid keys here: {', '.join(sorted(fields))}")
+        raise ConfigFileError(
+            f"{path or cls.__name__}: key {not_names[0]!r} is not a parameter name; "
+            f"valid keys here: {', '.join(sorted(fields))}"
+        )
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigFileError(
             f"unknown parameter {'.'.join(filter(None, [path, unknown[0]]))!r}; "
-            f"valid keys here: {', '.join(sorted(fields))}")
+            f"valid keys here: {', '.join(sorted(fields))}"
+        )
     kwargs: dict[str, Any] = {}
     defaults = cls()  # type: ignore[call-arg]
     for name, value in data.items():

@@ -35,8 +35,7 @@ def hydraulic_stiffness(sava: SavaParams, fluid: FluidParams) -> float:
     return alpha(sava, fluid) * sava.A_p**2
 
 
-def orifice_flow(dP: np.ndarray | float, area: np.ndarray | float, sava: SavaParams,
-                 fluid: FluidParams) -> np.ndarray:
+def orifice_flow(dP: np.ndarray | float, area: np.ndarray | float, sava: SavaParams, fluid: FluidParams) -> np.ndarray:
     """Turbulent orifice flow C_d A_v sgn(dP) sqrt(2|dP|/rho) [m^3/s]."""
     dP = np.asarray(dP, dtype=float)
     return sava.C_d * np.asarray(area) * np.sign(dP) * np.sqrt(2.0 * np.abs(dP) / fluid.rho)
@@ -52,17 +51,16 @@ def equivalent_damping(sava: SavaParams, fluid: FluidParams, area: float, veloci
     return QUADRATIC_EQUIVALENT * quadratic_coefficient(sava, fluid, area) * velocity_amplitude
 
 
-def equivalent_conductance(sava: SavaParams, fluid: FluidParams, area: float,
-                           velocity_amplitude: float) -> float:
+def equivalent_conductance(sava: SavaParams, fluid: FluidParams, area: float, velocity_amplitude: float) -> float:
     """Linear orifice conductance G [m^3/(s Pa)] with the same equivalent damping: c = A_p^2 / G."""
     return sava.A_p**2 / equivalent_damping(sava, fluid, area, velocity_amplitude)
 
 
-def area_for_damping(sava: SavaParams, fluid: FluidParams, damping: float,
-                     velocity_amplitude: float) -> float:
+def area_for_damping(sava: SavaParams, fluid: FluidParams, damping: float, velocity_amplitude: float) -> float:
     """Valve area [m^2] whose equivalent damping is ``damping`` [N s/m] (inverse of equivalent_damping)."""
-    return math.sqrt(QUADRATIC_EQUIVALENT * fluid.rho * sava.A_p**3 * velocity_amplitude
-                     / (2.0 * sava.C_d**2 * damping))
+    return math.sqrt(
+        QUADRATIC_EQUIVALENT * fluid.rho * sava.A_p**3 * velocity_amplitude / (2.0 * sava.C_d**2 * damping)
+    )
 
 
 def supported_body(params: PlantParams) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -81,8 +79,7 @@ def passive_areas(params: PlantParams) -> tuple[float, float]:
     """
     areas = []
     V0 = params.integration.linearisation_velocity
-    for name, sava, (m, k) in zip(("sava_seat", "sava_suspension"), params.savas, supported_body(params),
-                                  strict=True):
+    for name, sava, (m, k) in zip(("sava_seat", "sava_suspension"), params.savas, supported_body(params), strict=True):
         c_target = sava.target_damping_ratio * 2.0 * math.sqrt(k * m)
         area = area_for_damping(sava, params.fluid, c_target, V0)
         if not sava.A_vmin <= area <= sava.A_vmax:
@@ -90,7 +87,8 @@ def passive_areas(params: PlantParams) -> tuple[float, float]:
                 f"{name}.target_damping_ratio",
                 f"passive opening {area:.3e} m^2 lies outside [A_vmin, A_vmax] = "
                 f"[{sava.A_vmin:.3e}, {sava.A_vmax:.3e}] m^2; change the target damping, the "
-                "linearisation velocity or the valve limits")
+                "linearisation velocity or the valve limits",
+            )
         areas.append(area)
     return (areas[0], areas[1])
 

@@ -51,8 +51,9 @@ class ControllerNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.pub = self.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
-        self.create_subscription(JointState, STATE.name, self._on_state,
-                                 qos_profile(input_qos(STATE, realtime=not self.lockstep)))
+        self.create_subscription(
+            JointState, STATE.name, self._on_state, qos_profile(input_qos(STATE, realtime=not self.lockstep))
+        )
         self.on_state = self.lockstep or self.cfg.trigger == "state"
         if not self.on_state:
             self.create_timer(params.integration.dt, self._on_timer)
@@ -67,8 +68,10 @@ class ControllerNode(Node):
         try:
             x = unpack_state(self.layout, arrays)
         except KeyError as err:
-            self.get_logger().error(f"state message lacks entry {err}: is the plant running the "
-                                    f"{self.layout.kind.value} model?", throttle_duration_sec=1.0)
+            self.get_logger().error(
+                f"state message lacks entry {err}: is the plant running the {self.layout.kind.value} model?",
+                throttle_duration_sec=1.0,
+            )
             return
         self.loop.offer_state(x, arrays.stamp_ns)
         if self.on_state:
@@ -82,13 +85,17 @@ class ControllerNode(Node):
         out = self.loop.command(now)
         if out is None:
             if self.loop.rejected_states > rejected:
-                self.get_logger().error("state with non-finite entries refused: this controller needs the full "
-                                        "state (a rig needs an observer, see docs/hardware.md)",
-                                        throttle_duration_sec=1.0)
+                self.get_logger().error(
+                    "state with non-finite entries refused: this controller needs the full "
+                    "state (a rig needs an observer, see docs/hardware.md)",
+                    throttle_duration_sec=1.0,
+                )
             elif self.loop.stale_skips:
-                self.get_logger().warn(f"state is {1e3 * self.loop.state_age(now):.1f} ms old (max "
-                                       f"{1e3 * self.cfg.max_state_age:g} ms): not commanding",
-                                       throttle_duration_sec=1.0)
+                self.get_logger().warn(
+                    f"state is {1e3 * self.loop.state_age(now):.1f} ms old (max "
+                    f"{1e3 * self.cfg.max_state_age:g} ms): not commanding",
+                    throttle_duration_sec=1.0,
+                )
             return
         areas, stamp = out
         self._pending = to_msg(pack_command(areas, stamp))
@@ -114,11 +121,21 @@ class ControllerNode(Node):
         now = self._now_s()
         age = self.loop.state_age(now)
         stale = age > self.cfg.max_state_age and not self.lockstep
-        values = {"commands": self.loop.commands, "stale_skips": self.loop.stale_skips,
-                  "rejected_states": self.loop.rejected_states, "state_age_s": age}
-        self.diag_pub.publish(diagnostics(self.get_clock().now().nanoseconds, "sava/controller",
-                                          "warn" if stale else "ok", "state stale: not commanding" if stale
-                                          else "running", values))
+        values = {
+            "commands": self.loop.commands,
+            "stale_skips": self.loop.stale_skips,
+            "rejected_states": self.loop.rejected_states,
+            "state_age_s": age,
+        }
+        self.diag_pub.publish(
+            diagnostics(
+                self.get_clock().now().nanoseconds,
+                "sava/controller",
+                "warn" if stale else "ok",
+                "state stale: not commanding" if stale else "running",
+                values,
+            )
+        )
 
 
 def main(args: list[str] | None = None) -> None:

@@ -20,8 +20,12 @@ from sava_ros.nodes.recorder import RecorderNode
 from sava_ros.nodes.road import RoadNode
 from sava_ros.nodes.runtime import enable_stack_dumps, teardown
 
-CLASSES: dict[str, type[Node]] = {"road": RoadNode, "controller": ControllerNode, "plant": PlantNode,
-                                  "recorder": RecorderNode}
+CLASSES: dict[str, type[Node]] = {
+    "road": RoadNode,
+    "controller": ControllerNode,
+    "plant": PlantNode,
+    "recorder": RecorderNode,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,8 +10,12 @@ from sensor_msgs.msg import JointState
 from sava_ros.contract import JointArrays
 from sava_ros.nodes.runtime import joint_arrays, joint_state, time_msg
 
-LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR,
-          "stale": DiagnosticStatus.STALE}
+LEVELS = {
+    "ok": DiagnosticStatus.OK,
+    "warn": DiagnosticStatus.WARN,
+    "error": DiagnosticStatus.ERROR,
+    "stale": DiagnosticStatus.STALE,
+}
 
 
 def to_msg(arrays: JointArrays) -> JointState:

@@ -45,35 +45,47 @@ class PlantNode(Node):
         declare_dataclass_parameters(self, PlantRunConfig)
         params: PlantParams = read_dataclass_parameters(self, PlantParams)
         self.cfg: PlantRunConfig = read_dataclass_parameters(self, PlantRunConfig)
-        self.loop = PlantLoop(params, mode=self.cfg.mode, duration=self.cfg.duration,
-                              command_timeout=self.cfg.command_timeout, road_timeout=self.cfg.road_timeout)
+        self.loop = PlantLoop(
+            params,
+            mode=self.cfg.mode,
+            duration=self.cfg.duration,
+            command_timeout=self.cfg.command_timeout,
+            road_timeout=self.cfg.road_timeout,
+        )
         self.lockstep = self.cfg.mode is Mode.LOCKSTEP
         self.state_pub = self.create_publisher(JointState, STATE.name, qos_profile(STATE.qos))
         self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
         self.clock_pub = create_clock_publisher(self) if self.lockstep else None
         rt = not self.lockstep
         self.create_subscription(JointState, ROAD.name, self._on_road, qos_profile(input_qos(ROAD, realtime=rt)))
-        self.create_subscription(JointState, VALVE_CMD.name, self._on_command,
-                                 qos_profile(input_qos(VALVE_CMD, realtime=rt)))
+        self.create_subscription(
+            JointState, VALVE_CMD.name, self._on_command, qos_profile(input_qos(VALVE_CMD, realtime=rt))
+        )
         self.create_subscription(Bool, ESTOP.name, self._on_estop, qos_profile(ESTOP.qos))
         self.create_timer(self.cfg.diagnostics_period, self._publish_diagnostics)
         self._created, self._started, self._finished, self._sent = time.monotonic(), None, None, 0.0
         self._state_due = False
         self._start_timer = self.create_timer(0.02, self._try_start)
-        self.get_logger().info(f"{params.model.value} plant, {self.cfg.mode.value}, {self.loop.n_steps} steps; "
-                               "waiting for peers")
+        self.get_logger().info(
+            f"{params.model.value} plant, {self.cfg.mode.value}, {self.loop.n_steps} steps; waiting for peers"
+        )
 
     def _now_s(self) -> float:
         return self.loop.t if self.lockstep else s_from_ns(self.get_clock().now().nanoseconds)
 
     def _try_start(self) -> None:
-        ready = (self.state_pub.get_subscription_count() >= max(1, self.cfg.min_state_subscribers)
-                 and self.count_publishers(VALVE_CMD.name) >= 1 and self.count_publishers(ROAD.name) >= 1
-                 and (self.clock_pub is None or self.clock_pub.get_subscription_count() >= 1))
+        ready = (
+            self.state_pub.get_subscription_count() >= max(1, self.cfg.min_state_subscribers)
+            and self.count_publishers(VALVE_CMD.name) >= 1
+            and self.count_publishers(ROAD.name) >= 1
+            and (self.clock_pub is None or self.clock_pub.get_subscription_count() >= 1)
+        )
         if not ready:
             if time.monotonic() - self._created > self.cfg.start_timeout:
-                raise GraphError(f"peers did not connect within start_timeout={self.cfg.start_timeout:g} s: the "
-                                 "plant needs the road and controller nodes and min_state_subscribers subscribers")
+                raise GraphError(
+                    f"peers did not connect within start_timeout={self.cfg.start_timeout:g} s: the "
+                    "plant needs the road and controller nodes and min_state_subscribers subscribers"
+                )
             return
         self._start_timer.cancel()
         self._started = time.monotonic()
@@ -130,8 +142,9 @@ class PlantNode(Node):
         latency = time.perf_counter() - self._sent if self.lockstep else None
         if not self.loop.offer_command(arrays, self._now_s(), latency_s=latency):
             reason = self.loop.guard_status(self._now_s()).last_reason
-            self.get_logger().warn(f"valve command not applied: {reason or 'stamped for another period'}",
-                                   throttle_duration_sec=1.0)
+            self.get_logger().warn(
+                f"valve command not applied: {reason or 'stamped for another period'}", throttle_duration_sec=1.0
+            )
         self._try_step()
 
     def _on_estop(self, msg: Bool) -> None:

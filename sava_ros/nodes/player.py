@@ -115,9 +115,12 @@ def qos_from_offered(text: str) -> QosSpec:
     first = profiles[0]
     depth = first.get("depth")
     history = "keep_all" if first.get("history") == "keep_all" else "keep_last"
-    return QosSpec(reliability="reliable" if reliable else "best_effort",
-                   durability="transient_local" if latched else "volatile", history=history,
-                   depth=int(depth) if isinstance(depth, int) and depth > 0 else DEFAULT_DEPTH)
+    return QosSpec(
+        reliability="reliable" if reliable else "best_effort",
+        durability="transient_local" if latched else "volatile",
+        history=history,
+        depth=int(depth) if isinstance(depth, int) and depth > 0 else DEFAULT_DEPTH,
+    )
 
 
 class Player:
@@ -132,8 +135,10 @@ class Player:
         wanted = list(options.topics) or list(known)
         unknown = [t for t in wanted if t not in known]
         if unknown:
-            raise ParameterError("topics", f"{', '.join(unknown)} not in bag {bag.path}; it holds "
-                                           f"{', '.join(sorted(known)) or 'no topics'}")
+            raise ParameterError(
+                "topics",
+                f"{', '.join(unknown)} not in bag {bag.path}; it holds {', '.join(sorted(known)) or 'no topics'}",
+            )
         self.publishers: dict[str, Publisher] = {}
         for name in wanted:
             if options.clock_hz > 0 and name == CLOCK.name:
@@ -157,8 +162,10 @@ class Player:
         while any(p.get_subscription_count() < need for p in pubs):
             if time.monotonic() > deadline:
                 missing = [p.topic_name for p in pubs if p.get_subscription_count() < need]
-                raise GraphError(f"no {need} subscriber(s) on {', '.join(missing)} after "
-                                 f"{self.options.wait_timeout:g} s; start them first or drop --wait-for-subscribers")
+                raise GraphError(
+                    f"no {need} subscriber(s) on {', '.join(missing)} after "
+                    f"{self.options.wait_timeout:g} s; start them first or drop --wait-for-subscribers"
+                )
             if spin is not None:
                 spin()
             time.sleep(0.01)
@@ -208,8 +215,7 @@ class Player:
             self.report.published[message.topic] = self.report.published.get(message.topic, 0) + 1
             self.report.max_lag_s = max(self.report.max_lag_s, time.perf_counter() - due)
         if self.bag.problems:
-            self.report.problem = str(problems_error(self.bag.path, self.bag.problems,
-                                                     messages_read=self.report.total))
+            self.report.problem = str(problems_error(self.bag.path, self.bag.problems, messages_read=self.report.total))
 
     def _sleep_until(self, due: float, start: float, bag_start_ns: int, tick: int) -> int:
         """Sleep until ``due`` (perf_counter time), publishing the /clock ticks that fall before it; returns
@@ -237,8 +243,11 @@ def ros_session(name: str, env: Mapping[str, str] | None = None) -> Iterator[Nod
     two messages), so a stopped player still shuts rclpy down cleanly.
     """
     saved = {k: os.environ.get(k) for k in (env or {})}
-    removed = {k: os.environ[k] for k in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
-               if env is not None and k in os.environ and k not in env}
+    removed = {
+        k: os.environ[k]
+        for k in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
+        if env is not None and k in os.environ and k not in env
+    }
     os.environ.update(env or {})
     for k in removed:
         del os.environ[k]
@@ -277,8 +286,10 @@ def play_bag(path: str | Path, options: PlayOptions, *, announce: Callable[[str]
             if options.wait_for_subscribers:
                 player.wait_for_subscribers()
             if announce is not None:
-                announce(f"playing {len(player.publishers)} topic(s) of {bag.path} at rate {options.rate:g}"
-                         f"{', looping' if options.loop else ''}; Ctrl-C stops")
+                announce(
+                    f"playing {len(player.publishers)} topic(s) of {bag.path} at rate {options.rate:g}"
+                    f"{', looping' if options.loop else ''}; Ctrl-C stops"
+                )
             return player.play()
         except KeyboardInterrupt:
             player.report.interrupted = True
@@ -289,8 +300,16 @@ def play_bag(path: str | Path, options: PlayOptions, *, announce: Callable[[str]
 IN_FLIGHT = 20
 
 
-def controller_commands(path: str | Path, params: PlantParams, *, controller: str, case: str, gains_file: str = "",
-                        timeout: float = 30.0, log: Callable[[str], None] | None = None) -> dict[int, np.ndarray]:
+def controller_commands(
+    path: str | Path,
+    params: PlantParams,
+    *,
+    controller: str,
+    case: str,
+    gains_file: str = "",
+    timeout: float = 30.0,
+    log: Callable[[str], None] | None = None,
+) -> dict[int, np.ndarray]:
     """The real controller node's answers to the recorded states: stamp [ns] -> areas.
 
     Starts ``sava_ros.nodes.controller`` (lockstep, ``params``, ``controller``, ``case``, ``gains_file``) as
@@ -305,12 +324,15 @@ def controller_commands(path: str | Path, params: PlantParams, *, controller: st
     answers: dict[int, np.ndarray] = {}
     bag = open_bag(path)
     with tempfile.TemporaryDirectory(prefix="sava_verify_") as tmp, allocate_domain() as lease:
-        params_file = write_controller_params(Path(tmp) / "params.yaml", params, controller=controller, case=case,
-                                              gains_file=gains_file)
+        params_file = write_controller_params(
+            Path(tmp) / "params.yaml", params, controller=controller, case=case, gains_file=gains_file
+        )
         spec = NodeSpec("controller", node_argv("sava_ros.nodes.controller", params_files=[params_file]))
         env = lease.env()
-        with Launcher([spec], env=env, sink=log or (lambda _line: None)) as graph, \
-                ros_session("sava_verify", env) as node:
+        with (
+            Launcher([spec], env=env, sink=log or (lambda _line: None)) as graph,
+            ros_session("sava_verify", env) as node,
+        ):
             executor = SingleThreadedExecutor()
             executor.add_node(node)
 
@@ -319,8 +341,11 @@ def controller_commands(path: str | Path, params: PlantParams, *, controller: st
                 answers.setdefault(arrays.stamp_ns, unpack_command(arrays))
 
             node.create_subscription(JointState, VALVE_CMD.name, on_command, qos_profile(VALVE_CMD.qos))
-            player = Player(node, bag, PlayOptions(rate=math.inf, topics=(STATE.name,), wait_for_subscribers=1,
-                                                   wait_timeout=timeout))
+            player = Player(
+                node,
+                bag,
+                PlayOptions(rate=math.inf, topics=(STATE.name,), wait_for_subscribers=1, wait_timeout=timeout),
+            )
 
             def spin() -> None:
                 graph.check()
@@ -355,11 +380,14 @@ def controller_commands(path: str | Path, params: PlantParams, *, controller: st
     return answers
 
 
-def write_controller_params(path: Path, params: PlantParams, *, controller: str, case: str,
-                            gains_file: str) -> Path:
+def write_controller_params(path: Path, params: PlantParams, *, controller: str, case: str, gains_file: str) -> Path:
     """A ``--params-file`` for the controller node: the plant parameters and its run options (lockstep)."""
     from sava_ros.graph.runner import GraphConfig, write_params_file
 
-    cfg = GraphConfig(params=params, plant=PlantRunConfig(), road=RoadRunConfig(),
-                      controller=ControllerRunConfig(controller=controller, case=case, gains_file=gains_file))
+    cfg = GraphConfig(
+        params=params,
+        plant=PlantRunConfig(),
+        road=RoadRunConfig(),
+        controller=ControllerRunConfig(controller=controller, case=case, gains_file=gains_file),
+    )
     return write_params_file(cfg, path)

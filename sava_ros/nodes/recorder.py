@@ -39,10 +39,13 @@ class RecorderNode(Node):
         declare_dataclass_parameters(self, RecorderRunConfig)
         self.cfg: RecorderRunConfig = read_dataclass_parameters(self, RecorderRunConfig)
         mb = self.cfg.split_size_mb
-        self.writer = BagWriter(self.cfg.path, compression=self.cfg.compression,
-                                split_size_bytes=int(mb * 2**20) if mb > 0 else None,
-                                split_duration_s=self.cfg.split_duration_s or None,
-                                custom_data={RUN_INFO_KEY: self.cfg.run_info} if self.cfg.run_info else None)
+        self.writer = BagWriter(
+            self.cfg.path,
+            compression=self.cfg.compression,
+            split_size_bytes=int(mb * 2**20) if mb > 0 else None,
+            split_duration_s=self.cfg.split_duration_s or None,
+            custom_data={RUN_INFO_KEY: self.cfg.run_info} if self.cfg.run_info else None,
+        )
         self._exclude = re.compile(self.cfg.exclude) if self.cfg.exclude else None
         self._regex = re.compile(self.cfg.regex) if self.cfg.regex else None
         self.counts: dict[str, int] = {}
@@ -72,8 +75,9 @@ class RecorderNode(Node):
 
         def on_message(data: bytes, info: dict[str, Any], topic: str = name) -> None:
             try:
-                self.writer.write(topic, data, log_time_ns=info["received_timestamp"],
-                                  publish_time_ns=info["source_timestamp"])
+                self.writer.write(
+                    topic, data, log_time_ns=info["received_timestamp"], publish_time_ns=info["source_timestamp"]
+                )
             except BagWriteError as err:  # disk full, file-size limit: the recording cannot go on
                 self.write_failed = err
                 raise
@@ -111,8 +115,9 @@ class RecorderNode(Node):
 
     def _log_closed(self) -> None:
         recorded = {k: v for k, v in self.counts.items() if v >= 0}
-        line = (f"bag {self.cfg.path} closed: {sum(recorded.values())} messages "
-                + ", ".join(f"{k}={v}" for k, v in sorted(recorded.items())))
+        line = f"bag {self.cfg.path} closed: {sum(recorded.values())} messages " + ", ".join(
+            f"{k}={v}" for k, v in sorted(recorded.items())
+        )
         if self.context.ok():
             self.get_logger().info(line)
         else:  # after Ctrl-C the logger's /rosout publisher is gone
@@ -156,8 +161,13 @@ def main(args: list[str] | None = None) -> None:
     except SavaError as err:
         code = _report(err, node)
     finally:
-        code = teardown(None, [node] if node is not None else [], code=code, name="sava_recorder",
-                        report=lambda err: _report(err, node))  # a failed close: e.g. no room for the summary
+        code = teardown(
+            None,
+            [node] if node is not None else [],
+            code=code,
+            name="sava_recorder",
+            report=lambda err: _report(err, node),
+        )  # a failed close: e.g. no room for the summary
     sys.exit(code)
 
 
@@ -169,8 +179,10 @@ def _report(err: Exception, node: RecorderNode | None) -> int:
 
     line = f"error: {err}"
     if node is not None and isinstance(err, BagWriteError):
-        line += (f"; recording stopped after {node.total} messages; the bag is readable up to its last complete "
-                 f"chunk: free space (or raise the limit), then run `sava bag repair {node.cfg.path}`")
+        line += (
+            f"; recording stopped after {node.total} messages; the bag is readable up to its last complete "
+            f"chunk: free space (or raise the limit), then run `sava bag repair {node.cfg.path}`"
+        )
     if rclpy.ok():
         rclpy.logging.get_logger("sava_recorder").error(line)
     else:

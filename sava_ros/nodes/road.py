@@ -31,8 +31,9 @@ class RoadNode(Node):
         super().__init__("sava_road")
         declare_dataclass_parameters(self, RoadRunConfig)
         self.cfg: RoadRunConfig = read_dataclass_parameters(self, RoadRunConfig)
-        self.road = make_road(self.cfg.road, speed_kmh=self.cfg.speed_kmh, duration=self.cfg.duration,
-                              seed=self.cfg.seed)
+        self.road = make_road(
+            self.cfg.road, speed_kmh=self.cfg.speed_kmh, duration=self.cfg.duration, seed=self.cfg.seed
+        )
         self.pub = self.create_publisher(JointState, ROAD.name, qos_profile(ROAD.qos))
         self._t0_ns: int | None = None
         self._next_k = self._k_now = 0  # lockstep: next period to publish, period of the last /clock

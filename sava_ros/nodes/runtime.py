@@ -129,8 +129,13 @@ def run_node(
         code = EXIT_SAVA_ERROR
     finally:
         release_log = rclpy.logging.get_logger(node.get_name() if node is not None else log_name)
-        code = teardown(exe, [node] if node is not None else [], code=code, name=log_name,
-                        report=lambda err: release_log.error(_error_line(err)))
+        code = teardown(
+            exe,
+            [node] if node is not None else [],
+            code=code,
+            name=log_name,
+            report=lambda err: release_log.error(_error_line(err)),
+        )
     return code
 
 
@@ -203,8 +208,12 @@ def teardown(
 
 
 def _exit_without_teardown(code: int, name: str, timeout: float) -> None:
-    print(f"[WARN] [{name}]: ROS teardown did not finish within {timeout:g} s; exiting without it "
-          f"(code {code}); the stacks follow", file=sys.stderr, flush=True)
+    print(
+        f"[WARN] [{name}]: ROS teardown did not finish within {timeout:g} s; exiting without it "
+        f"(code {code}); the stacks follow",
+        file=sys.stderr,
+        flush=True,
+    )
     faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -389,9 +398,7 @@ def declare_dataclass_parameters(
         value = getattr(defaults, f.name) if defaults is not None else _field_default(f)
         if leaf is None:
             nested = value if value is not dataclasses.MISSING else None
-            names += declare_dataclass_parameters(
-                node, hint, prefix=f"{name}.", defaults=nested, read_only=read_only
-            )
+            names += declare_dataclass_parameters(node, hint, prefix=f"{name}.", defaults=nested, read_only=read_only)
             continue
         initial = leaf.ros_type if value is dataclasses.MISSING else leaf.to_ros(value)
         try:
@@ -401,9 +408,7 @@ def declare_dataclass_parameters(
             raise ParameterError(name, f"expects a {_TYPE_WORDS[leaf.ros_type]} value{hint}") from err
         except InvalidParameterValueException as err:
             meta = leaf.field.metadata
-            raise ParameterError(
-                name, f"must lie in [{meta.get('min', '-inf')}, {meta.get('max', 'inf')}]"
-            ) from err
+            raise ParameterError(name, f"must lie in [{meta.get('min', '-inf')}, {meta.get('max', 'inf')}]") from err
         names.append(name)
     return names
 

@@ -62,8 +62,10 @@ class ValveDriverNode(Node):
 
     def _on_command(self, msg: JointState) -> None:
         if not self.loop.offer_command(from_msg(msg), self._now_s()):
-            self.get_logger().warn(f"valve command rejected: {self.loop.guard.status(self._now_s()).last_reason}",
-                                   throttle_duration_sec=1.0)
+            self.get_logger().warn(
+                f"valve command rejected: {self.loop.guard.status(self._now_s()).last_reason}",
+                throttle_duration_sec=1.0,
+            )
 
     def _on_estop(self, msg: Bool) -> None:
         self.loop.estop(msg.data)
@@ -99,8 +101,9 @@ class ValveDriverNode(Node):
         level, message, values = self.loop.report(self._now_s())
         if self._error is not None:
             level, message = "error", f"hardware error, reopening: {self._error}"
-        self.diag_pub.publish(diagnostics(self.get_clock().now().nanoseconds, "sava/valve_driver", level, message,
-                                          values))
+        self.diag_pub.publish(
+            diagnostics(self.get_clock().now().nanoseconds, "sava/valve_driver", level, message, values)
+        )
 
     def release(self) -> None:
         """Close the backend (idempotent; ``Releasable``): before the ROS teardown and its deadline."""

@@ -82,9 +82,7 @@ class GriddedRoad:
 
     def sample(self, t: float) -> tuple[float, float]:
         tf = float(t)
-        return float(np.interp(tf, self._t, self._x)), float(
-            np.interp(tf, self._t, self._v, left=0.0, right=0.0)
-        )
+        return float(np.interp(tf, self._t, self._x)), float(np.interp(tf, self._t, self._v, left=0.0, right=0.0))
 
     @property
     def end_time(self) -> float:

@@ -55,9 +55,7 @@ def read_profile_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
         if not (math.isfinite(s) and math.isfinite(z)):
             raise RoadError(f"{p}:{lineno}: NaN or infinite value in {raw.strip()!r}; {_FIX}")
         if dist and s <= dist[-1]:
-            raise RoadError(
-                f"{p}:{lineno}: distance {s} m does not increase (previous point {dist[-1]} m); {_FIX}"
-            )
+            raise RoadError(f"{p}:{lineno}: distance {s} m does not increase (previous point {dist[-1]} m); {_FIX}")
         dist.append(s)
         height.append(z)
     if len(dist) < 2:

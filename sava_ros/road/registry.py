@@ -30,9 +30,7 @@ def _build(cls: type, fixed: dict[str, Any], overrides: dict[str, Any]) -> RoadP
     names = {f.name for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(overrides) - names)
     if unknown:
-        raise RoadError(
-            f"unknown option(s) {', '.join(unknown)} for {cls.__name__}; valid: {', '.join(sorted(names))}"
-        )
+        raise RoadError(f"unknown option(s) {', '.join(unknown)} for {cls.__name__}; valid: {', '.join(sorted(names))}")
     profile: RoadProfile = cls(**{k: v for k, v in fixed.items() if k in names} | overrides)
     return profile
 
@@ -72,9 +70,7 @@ def road_specs() -> list[str]:
     return [name if name != "csv" else "csv:PATH" for name in ROADS]
 
 
-def make_road(
-    spec: str, *, speed_kmh: float = 50.0, duration: float, seed: int = 0, **overrides: Any
-) -> RoadProfile:
+def make_road(spec: str, *, speed_kmh: float = 50.0, duration: float, seed: int = 0, **overrides: Any) -> RoadProfile:
     """Build the road ``spec`` driven at ``speed_kmh`` [km/h] for ``duration`` [s] with ``seed``.
 
     ``overrides`` set dataclass fields of the profile (e.g. ``height=0.05`` for the swell). Raises

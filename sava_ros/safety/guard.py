@@ -48,8 +48,9 @@ class GuardStatus:
 class CommandGuard:
     """Checks, clamps, times out and e-stops valve commands (see the module doc)."""
 
-    def __init__(self, params: PlantParams, *, command_timeout: float,
-                 failsafe_areas: Sequence[float] | None = None) -> None:
+    def __init__(
+        self, params: PlantParams, *, command_timeout: float, failsafe_areas: Sequence[float] | None = None
+    ) -> None:
         if not command_timeout > 0:
             raise ParameterError("command_timeout", f"must be > 0 s, got {command_timeout!r}")
         self.params = params
@@ -86,13 +87,19 @@ class CommandGuard:
         """Offer a /sava/valve_cmd message: entries are matched by name; a message whose arrays do not match
         its names, or that lacks a valve, is rejected (never completed with a guess)."""
         if len(msg.position) != len(msg.names):
-            return self._reject(CommandRejectedError(
-                f"valve command has {len(msg.names)} names but {len(msg.position)} positions", reason="wrong length"))
+            return self._reject(
+                CommandRejectedError(
+                    f"valve command has {len(msg.names)} names but {len(msg.position)} positions", reason="wrong length"
+                )
+            )
         missing = [v for v in VALVE_ENTRIES if v not in msg.names]
         if missing:
-            return self._reject(CommandRejectedError(
-                f"valve command lacks {', '.join(missing)} (has {', '.join(msg.names) or 'no entries'})",
-                reason="missing entry"))
+            return self._reject(
+                CommandRejectedError(
+                    f"valve command lacks {', '.join(missing)} (has {', '.join(msg.names) or 'no entries'})",
+                    reason="missing entry",
+                )
+            )
         return self.submit(unpack_command(msg), t)
 
     def _reject(self, err: CommandRejectedError) -> bool:
@@ -122,6 +129,12 @@ class CommandGuard:
 
     def status(self, t: float) -> GuardStatus:
         age = float("inf") if self._last_valid_t is None else t - self._last_valid_t
-        return GuardStatus(state=self.state(t), accepted=self._accepted, rejected=dict(self._rejected),
-                           clamped=self._clamped, timeouts=self._timeouts, last_reason=self._last_reason,
-                           command_age=age)
+        return GuardStatus(
+            state=self.state(t),
+            accepted=self._accepted,
+            rejected=dict(self._rejected),
+            clamped=self._clamped,
+            timeouts=self._timeouts,
+            last_reason=self._last_reason,
+            command_age=age,
+        )

@@ -27,10 +27,39 @@ import numpy as np
 from numba import njit
 
 # Indices into the packed parameter vector.
-(P_MA, P_MS, P_MU, P_KA, P_CA, P_KS, P_KU,
- P_MH, P_KH, P_CH, P_MB, P_KB, P_CB,
- P_AP1, P_AP2, P_AL1, P_AL2, P_CQ1, P_CQ2, P_AMIN1, P_AMAX1, P_AMIN2, P_AMAX2,
- P_HALF1, P_HALF2, P_KES1, P_KES2, P_H, P_NSUB, P_LAG, P_LAMINAR) = range(31)
+(
+    P_MA,
+    P_MS,
+    P_MU,
+    P_KA,
+    P_CA,
+    P_KS,
+    P_KU,
+    P_MH,
+    P_KH,
+    P_CH,
+    P_MB,
+    P_KB,
+    P_CB,
+    P_AP1,
+    P_AP2,
+    P_AL1,
+    P_AL2,
+    P_CQ1,
+    P_CQ2,
+    P_AMIN1,
+    P_AMAX1,
+    P_AMIN2,
+    P_AMAX2,
+    P_HALF1,
+    P_HALF2,
+    P_KES1,
+    P_KES2,
+    P_H,
+    P_NSUB,
+    P_LAG,
+    P_LAMINAR,
+) = range(31)
 N_PARAMS = 31
 
 # TEST 1 state indices (layout.LUMPED)
@@ -63,9 +92,17 @@ def _end_stop(stroke: float, half: float, k: float) -> float:
 def iso_seat_velocity(x: np.ndarray, p: np.ndarray) -> float:
     """Velocity of the massless seat node, Eq. (15) corrected (c_h x'_h, k_a x_s)."""
     c_sum = p[P_CH] + p[P_CB] + p[P_CA]
-    f = (p[P_KB] * x[I_XB] - (p[P_KH] + p[P_KB] + p[P_KA]) * x[I_XA] + p[P_KH] * x[I_XH]
-         + p[P_CB] * x[I_VB] + p[P_CH] * x[I_VH] + p[P_KA] * x[I_XS] + p[P_CA] * x[I_VS]
-         - _end_stop(x[I_XA] - x[I_XS], p[P_HALF1], p[P_KES1]) - p[P_AP1] * x[I_P1])
+    f = (
+        p[P_KB] * x[I_XB]
+        - (p[P_KH] + p[P_KB] + p[P_KA]) * x[I_XA]
+        + p[P_KH] * x[I_XH]
+        + p[P_CB] * x[I_VB]
+        + p[P_CH] * x[I_VH]
+        + p[P_KA] * x[I_XS]
+        + p[P_CA] * x[I_VS]
+        - _end_stop(x[I_XA] - x[I_XS], p[P_HALF1], p[P_KES1])
+        - p[P_AP1] * x[I_P1]
+    )
     return f / c_sum
 
 
@@ -74,8 +111,7 @@ def lumped_accelerations(x: np.ndarray, xd: float, p: np.ndarray, acc: np.ndarra
     """Absolute accelerations (a_a, a_s, a_u) of TEST 1, Eqs. (1)-(3), into ``acc``."""
     s1 = x[L_XA] - x[L_XS]
     s2 = x[L_XS] - x[L_XU]
-    f_seat = (p[P_KA] * s1 + p[P_CA] * (x[L_VA] - x[L_VS]) + p[P_AP1] * x[L_P1]
-              + _end_stop(s1, p[P_HALF1], p[P_KES1]))
+    f_seat = p[P_KA] * s1 + p[P_CA] * (x[L_VA] - x[L_VS]) + p[P_AP1] * x[L_P1] + _end_stop(s1, p[P_HALF1], p[P_KES1])
     f_susp = p[P_KS] * s2 + p[P_AP2] * x[L_P2] + _end_stop(s2, p[P_HALF2], p[P_KES2])
     f_tire = p[P_KU] * (x[L_XU] - xd)
     acc[0] = -f_seat / p[P_MA]
@@ -89,8 +125,7 @@ def iso_accelerations(x: np.ndarray, xd: float, p: np.ndarray, acc: np.ndarray) 
     va = iso_seat_velocity(x, p)
     s1 = x[I_XA] - x[I_XS]
     s2 = x[I_XS] - x[I_XU]
-    f_seat = (p[P_KA] * s1 + p[P_CA] * (va - x[I_VS]) + p[P_AP1] * x[I_P1]
-              + _end_stop(s1, p[P_HALF1], p[P_KES1]))
+    f_seat = p[P_KA] * s1 + p[P_CA] * (va - x[I_VS]) + p[P_AP1] * x[I_P1] + _end_stop(s1, p[P_HALF1], p[P_KES1])
     f_susp = p[P_KS] * s2 + p[P_AP2] * x[I_P2] + _end_stop(s2, p[P_HALF2], p[P_KES2])
     f_tire = p[P_KU] * (x[I_XU] - xd)
     acc[0] = (-p[P_KH] * (x[I_XH] - x[I_XA]) - p[P_CH] * (x[I_VH] - va)) / p[P_MH]
@@ -165,8 +200,9 @@ def advance_iso(x: np.ndarray, cmd1: float, cmd2: float, xd0: float, vd0: float,
 
 
 @njit(cache=True)
-def body_kinematics(x: np.ndarray, xd: float, p: np.ndarray, iso: bool, pos: np.ndarray, vel: np.ndarray,
-                    acc: np.ndarray) -> None:
+def body_kinematics(
+    x: np.ndarray, xd: float, p: np.ndarray, iso: bool, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray
+) -> None:
     """Position, velocity and absolute acceleration of every body in layout order into the arrays
     (TEST 1: seat, sprung, unsprung; TEST 2: human_upper, human_lower, seat, sprung, unsprung).
 

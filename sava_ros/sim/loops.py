@@ -76,8 +76,16 @@ class PlantCounters:
 class PlantLoop:
     """Owns the plant, its safety layer and the period bookkeeping of the plant node."""
 
-    def __init__(self, params: PlantParams, *, mode: Mode | str, duration: float, command_timeout: float,
-                 road_timeout: float = 0.1, x0: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        params: PlantParams,
+        *,
+        mode: Mode | str,
+        duration: float,
+        command_timeout: float,
+        road_timeout: float = 0.1,
+        x0: np.ndarray | None = None,
+    ) -> None:
         if not duration > 0:
             raise ParameterError("duration", f"must be > 0 s, got {duration!r}")
         if not road_timeout > 0:
@@ -202,13 +210,21 @@ class PlantLoop:
         g = self.guard_status(now_s)
         lat = self.latency.percentiles()
         values: dict[str, object] = {
-            "mode": self.mode.value, "steps": c.steps, "sim_time_s": round(self.t, 9), "wall_s": round(wall_s, 4),
+            "mode": self.mode.value,
+            "steps": c.steps,
+            "sim_time_s": round(self.t, 9),
+            "wall_s": round(wall_s, 4),
             "steps_per_s": round(c.steps / wall_s, 1) if wall_s > 0 else 0.0,
-            "deadline_misses": c.deadline_misses, "deadline_miss_rate": round(c.deadline_misses / max(1, c.steps), 6),
-            "stale_commands": c.stale_commands, "road_stale_steps": c.road_stale_steps,
+            "deadline_misses": c.deadline_misses,
+            "deadline_miss_rate": round(c.deadline_misses / max(1, c.steps), 6),
+            "stale_commands": c.stale_commands,
+            "road_stale_steps": c.road_stale_steps,
             "latency_p50_ms": round(1e3 * lat["p50"], 4),
-            "latency_p99_ms": round(1e3 * lat["p99"], 4), "latency_max_ms": round(1e3 * lat["max"], 4),
-            "commands_accepted": g.accepted, "commands_clamped": g.clamped, "watchdog_timeouts": g.timeouts,
+            "latency_p99_ms": round(1e3 * lat["p99"], 4),
+            "latency_max_ms": round(1e3 * lat["max"], 4),
+            "commands_accepted": g.accepted,
+            "commands_clamped": g.clamped,
+            "watchdog_timeouts": g.timeouts,
             "guard_state": g.state.value,
             **{f"rejected_{reason}": n for reason, n in sorted(g.rejected.items())},
         }

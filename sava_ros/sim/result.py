@@ -20,10 +20,26 @@ from sava_ros.sim.step import pack
 
 #: Units of the derived columns.
 DERIVED_UNITS: dict[str, str] = {
-    "t": "s", "x_d": "m", "v_d": "m/s", "cmd1": "m^2", "cmd2": "m^2",
-    "a_h": "m/s^2", "a_b": "m/s^2", "a_a": "m/s^2", "a_s": "m/s^2", "a_u": "m/s^2", "v_a": "m/s",
-    "stroke1": "m", "stroke2": "m", "vrel1": "m/s", "vrel2": "m/s",
-    "F1": "N", "F2": "N", "Q1": "m^3/s", "Q2": "m^3/s", "F_tire": "N",
+    "t": "s",
+    "x_d": "m",
+    "v_d": "m/s",
+    "cmd1": "m^2",
+    "cmd2": "m^2",
+    "a_h": "m/s^2",
+    "a_b": "m/s^2",
+    "a_a": "m/s^2",
+    "a_s": "m/s^2",
+    "a_u": "m/s^2",
+    "v_a": "m/s",
+    "stroke1": "m",
+    "stroke2": "m",
+    "vrel1": "m/s",
+    "vrel2": "m/s",
+    "F1": "N",
+    "F2": "N",
+    "Q1": "m^3/s",
+    "Q2": "m^3/s",
+    "F_tire": "N",
 }
 
 
@@ -66,10 +82,14 @@ class SimResult:
         nb = len(lay.bodies)
         acc = np.zeros((len(self.t), nb))
         vel = np.zeros((len(self.t), nb))
-        _derive(np.ascontiguousarray(self.x), np.ascontiguousarray(self.road[:, 0]), pack(self.params),
-                iso, acc, vel)
-        d: dict[str, np.ndarray] = {"t": self.t, "x_d": self.road[:, 0], "v_d": self.road[:, 1],
-                                    "cmd1": self.cmd[:, 0], "cmd2": self.cmd[:, 1]}
+        _derive(np.ascontiguousarray(self.x), np.ascontiguousarray(self.road[:, 0]), pack(self.params), iso, acc, vel)
+        d: dict[str, np.ndarray] = {
+            "t": self.t,
+            "x_d": self.road[:, 0],
+            "v_d": self.road[:, 1],
+            "cmd1": self.cmd[:, 0],
+            "cmd2": self.cmd[:, 1],
+        }
         for j, body in enumerate(lay.body_names):
             d[f"a_{BODY_SUFFIX[body]}"] = acc[:, j]
         v = {b: vel[:, j] for j, b in enumerate(lay.body_names)}
@@ -110,8 +130,10 @@ class SimResult:
 
     def stroke_usage(self) -> tuple[float, float]:
         """Peak |stroke| / (stroke/2) of each SAVA: above 1 the rattle space is exceeded."""
-        return tuple(float(np.max(np.abs(self[f"stroke{i}"])) / (sv.stroke / 2.0))  # type: ignore[return-value]
-                     for i, sv in enumerate(self.params.savas, start=1))
+        return tuple(
+            float(np.max(np.abs(self[f"stroke{i}"])) / (sv.stroke / 2.0))  # type: ignore[return-value]
+            for i, sv in enumerate(self.params.savas, start=1)
+        )
 
     def to_csv(self, path: str | Path) -> Path:
         path = Path(path)
@@ -126,13 +148,19 @@ class SimResult:
 
     def to_npz(self, path: str | Path) -> Path:
         path = Path(path)
-        np.savez_compressed(path, t=self.t, x=self.x, cmd=self.cmd, road=self.road,
-                            params=json.dumps(to_dict(self.params)), meta=json.dumps(self.meta))
+        np.savez_compressed(
+            path,
+            t=self.t,
+            x=self.x,
+            cmd=self.cmd,
+            road=self.road,
+            params=json.dumps(to_dict(self.params)),
+            meta=json.dumps(self.meta),
+        )
         return path
 
     @classmethod
     def from_npz(cls, path: str | Path) -> SimResult:
         with np.load(path) as z:
             params = from_dict(PlantParams, json.loads(str(z["params"])))
-            return cls(params=params, t=z["t"], x=z["x"], cmd=z["cmd"], road=z["road"],
-                       meta=json.loads(str(z["meta"])))
+            return cls(params=params, t=z["t"], x=z["x"], cmd=z["cmd"], road=z["road"], meta=json.loads(str(z["meta"])))

@@ -26,8 +26,17 @@ CHUNK = 1000
 
 
 @njit(cache=True)
-def _run_compiled(x: np.ndarray, road: np.ndarray, p: np.ndarray, g: np.ndarray, iso: bool,
-                  k0: int, k1: int, xs: np.ndarray, cmds: np.ndarray) -> bool:
+def _run_compiled(
+    x: np.ndarray,
+    road: np.ndarray,
+    p: np.ndarray,
+    g: np.ndarray,
+    iso: bool,
+    k0: int,
+    k1: int,
+    xs: np.ndarray,
+    cmds: np.ndarray,
+) -> bool:
     """Periods k0..k1-1 in place; returns False as soon as the state turns non-finite."""
     vel = np.empty(3)
     out = np.empty(2)
@@ -51,13 +60,19 @@ def _run_compiled(x: np.ndarray, road: np.ndarray, p: np.ndarray, g: np.ndarray,
 
 def road_samples(road: RoadProfile, t: np.ndarray) -> np.ndarray:
     """(N, 2) array of (x_d, x'_d) at the control instants."""
-    return np.column_stack([np.asarray(road.displacement(t), dtype=float),
-                            np.asarray(road.velocity(t), dtype=float)])
+    return np.column_stack([np.asarray(road.displacement(t), dtype=float), np.asarray(road.velocity(t), dtype=float)])
 
 
-def simulate(params: PlantParams, road: RoadProfile, controller: Controller | None = None, *,
-             duration: float, x0: np.ndarray | None = None, progress: bool = False,
-             meta: dict[str, Any] | None = None) -> SimResult:
+def simulate(
+    params: PlantParams,
+    road: RoadProfile,
+    controller: Controller | None = None,
+    *,
+    duration: float,
+    x0: np.ndarray | None = None,
+    progress: bool = False,
+    meta: dict[str, Any] | None = None,
+) -> SimResult:
     """Simulate ``duration`` seconds; the controller (default: valves fixed passive) runs each period."""
     if not duration > 0:
         raise SimulationError(f"duration must be > 0 s, got {duration!r}")
@@ -89,8 +104,12 @@ def simulate(params: PlantParams, road: RoadProfile, controller: Controller | No
             if k % CHUNK == 0:
                 bar.update(min(CHUNK, n - k))
     bar.close()
-    info = {"road": road.name, "controller": getattr(controller, "name", type(controller).__name__),
-            "case": str(getattr(getattr(controller, "case", None), "value", "")), "duration": duration}
+    info = {
+        "road": road.name,
+        "controller": getattr(controller, "name", type(controller).__name__),
+        "case": str(getattr(getattr(controller, "case", None), "value", "")),
+        "duration": duration,
+    }
     info.update(meta or {})
     return SimResult(params=params, t=t, x=xs, cmd=cmds, road=rs, meta=info)
 

@@ -67,7 +67,8 @@ def _check_step(params: PlantParams) -> None:
             need = math.ceil(omega * params.integration.dt / MAX_OMEGA_H)
             raise SimulationError(
                 f"internal step {params.integration.h:.2e} s is too coarse for the {name} SAVA's "
-                f"hydraulic mode ({omega / (2 * math.pi):.0f} Hz); use integration.substeps >= {need}")
+                f"hydraulic mode ({omega / (2 * math.pi):.0f} Hz); use integration.substeps >= {need}"
+            )
 
 
 def _advance_kernel(kind: ModelKind):
@@ -86,16 +87,18 @@ def validate_command(valve_areas: Sequence[float] | np.ndarray, params: PlantPar
     """Clamp a valve command to [A_vmin, A_vmax]; reject non-finite or wrong-length commands."""
     a = np.asarray(valve_areas, dtype=float)
     if a.shape != (2,):
-        raise CommandRejectedError(f"valve command must have 2 areas (seat, suspension), got shape {a.shape}",
-                                   reason="wrong length")
+        raise CommandRejectedError(
+            f"valve command must have 2 areas (seat, suspension), got shape {a.shape}", reason="wrong length"
+        )
     if not np.all(np.isfinite(a)):
         raise CommandRejectedError(f"valve command has a non-finite area: {a.tolist()}", reason="non-finite")
     lim = hyd.area_limits(params)
     return np.clip(a, lim[:, 0], lim[:, 1])
 
 
-def advance(x: np.ndarray, valve_areas: Sequence[float] | np.ndarray, road: tuple[float, float],
-            params: PlantParams) -> np.ndarray:
+def advance(
+    x: np.ndarray, valve_areas: Sequence[float] | np.ndarray, road: tuple[float, float], params: PlantParams
+) -> np.ndarray:
     """State after one control period (a new array); ``road`` = (x_d, x'_d) at the period start."""
     a = validate_command(valve_areas, params)
     out = np.array(x, dtype=float, copy=True)
@@ -142,6 +145,5 @@ def body_kinematics(params: PlantParams, x: np.ndarray, xd: float) -> tuple[np.n
     ``StateLayout.bodies``); ``xd`` is the road displacement at the same instant."""
     n = len(layout_for(params.model).bodies)
     pos, vel, acc = np.empty(n), np.empty(n), np.empty(n)
-    K.body_kinematics(np.asarray(x, dtype=float), float(xd), pack(params), params.model is ModelKind.ISO,
-                      pos, vel, acc)
+    K.body_kinematics(np.asarray(x, dtype=float), float(xd), pack(params), params.model is ModelKind.ISO, pos, vel, acc)
     return pos, vel, acc

@@ -55,7 +55,8 @@ def test_grid_has_every_run(grid: ExperimentResults) -> None:
                 assert runs[Case.PASSIVE] is grid.get(model, road, PAPER_CONTROLLER, Case.PASSIVE)
                 assert runs[Case.BOTH].params.model is model
     assert grid.get(ModelKind.LUMPED, Road.WHITE_NOISE, PAPER_CONTROLLER, Case.BOTH).t[-1] == pytest.approx(
-        SHORT_NOISE - 1e-3)
+        SHORT_NOISE - 1e-3
+    )
 
 
 @pytest.mark.parametrize("spec", SWELL_TABLES, ids=lambda s: f"table{s.number}")
@@ -76,8 +77,9 @@ def test_commands_stay_within_valve_limits(grid: ExperimentResults) -> None:
 
 def test_rattle_space_excess_is_flagged_in_the_report(tmp_path) -> None:
     """An 8 cm swell drives a SAVA beyond its half stroke; the summary and the report must say so."""
-    cfg = ExperimentConfig(noise_duration=SHORT_NOISE, controllers=(PAPER_CONTROLLER,),
-                           swell_options=(("height", 0.08),))
+    cfg = ExperimentConfig(
+        noise_duration=SHORT_NOISE, controllers=(PAPER_CONTROLLER,), swell_options=(("height", 0.08),)
+    )
     res = run_experiments(cfg)
     rep = summarise(res)
     exceeded = {k for k, r in res.runs.items() if max(r.stroke_usage()) > 1.0}

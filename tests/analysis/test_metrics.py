@@ -40,8 +40,14 @@ H1_REL = 1e-9
 WK_REL = 0.02
 
 
-def hand_result(n: int, *, x_a: np.ndarray | None = None, x_u: np.ndarray | None = None,
-                road_v: np.ndarray | None = None, cmd: np.ndarray | None = None) -> SimResult:
+def hand_result(
+    n: int,
+    *,
+    x_a: np.ndarray | None = None,
+    x_u: np.ndarray | None = None,
+    road_v: np.ndarray | None = None,
+    cmd: np.ndarray | None = None,
+) -> SimResult:
     params = PlantParams()
     x = np.zeros((n, LUMPED.size))
     x[:, LUMPED.av1], x[:, LUMPED.av2] = hyd.passive_areas(params)

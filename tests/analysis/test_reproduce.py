@@ -67,8 +67,14 @@ def test_cli_writes_every_file(quick_out: Path, capsys) -> None:
     md = (quick_out / "report.md").read_text()
     for n in range(2, 10):
         assert f"### Table {n}:" in md
-    for section in ("## Ride comfort", "## Controller comparison", "## Assumptions", "## Analysis band",
-                    "## Sensitivity", "docs/model.md"):
+    for section in (
+        "## Ride comfort",
+        "## Controller comparison",
+        "## Assumptions",
+        "## Analysis band",
+        "## Sensitivity",
+        "docs/model.md",
+    ):
         assert section in md
 
 

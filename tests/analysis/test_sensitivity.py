@@ -61,6 +61,9 @@ def test_seed_variant_runs_only_white_noise_with_another_seed() -> None:
     res = run_variant(v, QUICK)
     assert set(res.tables) == {t.number for t in TABLES if t.road is Road.WHITE_NOISE}
     base = run_experiments(QUICK, [k for k in plan(QUICK.controllers) if k.road is Road.WHITE_NOISE])
-    nominal = {t.number: compute_table(t, base.cases(t.model, t.road), QUICK.metrics).reductions()
-               for t in TABLES if t.road is Road.WHITE_NOISE}
+    nominal = {
+        t.number: compute_table(t, base.cases(t.model, t.road), QUICK.metrics).reductions()
+        for t in TABLES
+        if t.road is Road.WHITE_NOISE
+    }
     assert all(res.tables[n] != nominal[n] for n in nominal)

@@ -16,7 +16,8 @@ from sava_ros.nodes.runtime import joint_state
 
 _SCHEMA = load_schema(JOINT_STATE)
 GENERIC = DecoderFactory().decoder_for(
-    "cdr", Schema(id=1, name=_SCHEMA.type, encoding=_SCHEMA.encoding, data=_SCHEMA.text.encode()))
+    "cdr", Schema(id=1, name=_SCHEMA.type, encoding=_SCHEMA.encoding, data=_SCHEMA.text.encode())
+)
 
 doubles = st.floats(allow_nan=True, allow_infinity=True, width=64)
 names = st.lists(st.text(max_size=12), max_size=9)
@@ -52,8 +53,11 @@ def test_the_name_cache_follows_the_names() -> None:
     a = serialize_message(joint_state(["x_s", "x_u"], [1.0, 2.0], stamp_ns=1))
     b = serialize_message(joint_state(["x_s", "x_v"], [3.0, 4.0], stamp_ns=2))
     c = serialize_message(joint_state(["x_s"], [5.0], stamp_ns=3))
-    assert [decoder(m).names for m in (a, a, b, c, a)] == [("x_s", "x_u")] * 2 + [("x_s", "x_v"), ("x_s",),
-                                                                                  ("x_s", "x_u")]
+    assert [decoder(m).names for m in (a, a, b, c, a)] == [("x_s", "x_u")] * 2 + [
+        ("x_s", "x_v"),
+        ("x_s",),
+        ("x_s", "x_u"),
+    ]
     assert decoder(b).position.tolist() == [3.0, 4.0]
 
 

@@ -17,9 +17,12 @@ CTRL = {(m, name, c): make_controller(name, P[m], c) for m in P for name in CONT
 
 
 @settings(max_examples=300, deadline=None)
-@given(model=st.sampled_from(["lumped", "iso"]), name=st.sampled_from(sorted(CONTROLLERS)),
-       case=st.sampled_from(list(Case)),
-       x=st.lists(st.floats(-1e7, 1e7, allow_nan=False), min_size=13, max_size=13))
+@given(
+    model=st.sampled_from(["lumped", "iso"]),
+    name=st.sampled_from(sorted(CONTROLLERS)),
+    case=st.sampled_from(list(Case)),
+    x=st.lists(st.floats(-1e7, 1e7, allow_nan=False), min_size=13, max_size=13),
+)
 def test_every_controller_stays_within_the_valve_limits(model: str, name: str, case: Case, x: list[float]) -> None:
     lay = layout_for(model)
     state = np.array(x[: lay.size])

@@ -119,8 +119,9 @@ def test_bad_weights_and_gain_files(tmp_path) -> None:
 
 
 def test_gain_file_round_trip(tmp_path) -> None:
-    g = LyapunovGains(weights={"lumped": tuple(np.linspace(0.5, 4, 8)), "iso": tuple(np.ones(11))},
-                      provenance={"seed": 3})
+    g = LyapunovGains(
+        weights={"lumped": tuple(np.linspace(0.5, 4, 8)), "iso": tuple(np.ones(11))}, provenance={"seed": 3}
+    )
     path = tmp_path / "g.yaml"
     g.save(path)
     back = LyapunovGains.load(path)

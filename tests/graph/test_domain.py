@@ -38,9 +38,7 @@ def test_leases_are_distinct_while_held(tmp_path) -> None:
 
 
 def test_a_lease_held_by_another_process_is_skipped_and_freed_when_it_dies(tmp_path) -> None:
-    holder = subprocess.Popen(
-        [sys.executable, "-c", HOLDER, "41", str(tmp_path)], stdout=subprocess.PIPE, text=True
-    )
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, "41", str(tmp_path)], stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout is not None and holder.stdout.readline().split() == ["held", "41"]
         with allocate_domain(ids=[41, 42], lock_dir=tmp_path) as lease:

@@ -10,9 +10,13 @@ from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunC
 
 
 def config(recorder: bool, mode: str = "lockstep") -> GraphConfig:
-    return GraphConfig(params=PlantParams.default("iso"), plant=PlantRunConfig(mode=mode, duration=2.0),
-                       controller=ControllerRunConfig(mode=mode), road=RoadRunConfig(mode=mode),
-                       recorder=RecorderRunConfig(path="/tmp/x") if recorder else None)
+    return GraphConfig(
+        params=PlantParams.default("iso"),
+        plant=PlantRunConfig(mode=mode, duration=2.0),
+        controller=ControllerRunConfig(mode=mode),
+        road=RoadRunConfig(mode=mode),
+        recorder=RecorderRunConfig(path="/tmp/x") if recorder else None,
+    )
 
 
 def test_params_document_sections_and_sim_time() -> None:
@@ -37,10 +41,22 @@ def test_a_recording_makes_every_publisher_wait_for_the_recorder() -> None:
 
 
 def test_graph_summary_warns_about_a_run_on_a_stale_road() -> None:
-    summary = {"mode": "realtime", "steps": 2000, "sim_time_s": 2.0, "wall_s": 2.01, "steps_per_s": 995.0,
-               "latency_p50_ms": 1.2, "latency_p99_ms": 2.5, "latency_max_ms": 9.0, "deadline_misses": 3,
-               "deadline_miss_rate": 0.0015, "commands_accepted": 1990, "watchdog_timeouts": 0, "domain_id": 42,
-               "road_stale_steps": 0}
+    summary = {
+        "mode": "realtime",
+        "steps": 2000,
+        "sim_time_s": 2.0,
+        "wall_s": 2.01,
+        "steps_per_s": 995.0,
+        "latency_p50_ms": 1.2,
+        "latency_p99_ms": 2.5,
+        "latency_max_ms": 9.0,
+        "deadline_misses": 3,
+        "deadline_miss_rate": 0.0015,
+        "commands_accepted": 1990,
+        "watchdog_timeouts": 0,
+        "domain_id": 42,
+        "road_stale_steps": 0,
+    }
     assert "WARNING" not in format_summary(summary)
     text = format_summary({**summary, "road_stale_steps": 412})
     assert text.splitlines()[1].startswith("WARNING: 412 steps ran on a stale road sample")

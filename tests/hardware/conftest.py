@@ -16,7 +16,8 @@ THREAD_EXIT_GRACE = 5.0
 def no_leaked_threads() -> Iterator[None]:
     yield
     deadline = time.monotonic() + THREAD_EXIT_GRACE
-    while (alive := [t.name for t in threading.enumerate() if t.name.startswith("sava-")]) and \
-            time.monotonic() < deadline:
+    while (
+        alive := [t.name for t in threading.enumerate() if t.name.startswith("sava-")]
+    ) and time.monotonic() < deadline:
         time.sleep(0.02)
     assert not alive, f"threads left running: {alive}"

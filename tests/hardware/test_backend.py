@@ -67,14 +67,17 @@ def test_registry_loads_a_user_class_by_dotted_path() -> None:
     assert not b.is_open
 
 
-@pytest.mark.parametrize(("spec", "options", "words"), [
-    ("nope", {}, "unknown backend 'nope'"),
-    ("no_such_pkg.mod:Cls", {}, "cannot import module 'no_such_pkg.mod'"),
-    ("tests.hardware.user_backend:Missing", {}, "has no attribute 'Missing'"),
-    ("tests.hardware.user_backend:NotABackend", {}, "lacks open, close"),
-    ("sim", {"bogus": 1}, "does not take these options"),
-    ("serial", {}, "does not take these options"),
-])
+@pytest.mark.parametrize(
+    ("spec", "options", "words"),
+    [
+        ("nope", {}, "unknown backend 'nope'"),
+        ("no_such_pkg.mod:Cls", {}, "cannot import module 'no_such_pkg.mod'"),
+        ("tests.hardware.user_backend:Missing", {}, "has no attribute 'Missing'"),
+        ("tests.hardware.user_backend:NotABackend", {}, "lacks open, close"),
+        ("sim", {"bogus": 1}, "does not take these options"),
+        ("serial", {}, "does not take these options"),
+    ],
+)
 def test_registry_errors_are_clear(spec: str, options: dict, words: str) -> None:
     with pytest.raises(HardwareError, match=words.replace("(", r"\(")):
         make_backend(spec, **options)

@@ -100,7 +100,11 @@ def test_the_command_line_refuses_bad_options_in_one_line() -> None:
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-m", "sava_ros.hardware.fake_device", "--pty", "--rate", "0"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "sava_ros.hardware.fake_device", "--pty", "--rate", "0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.strip() == "error: sample_rate_hz: must be >= 1, got 0"

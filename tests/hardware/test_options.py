@@ -15,10 +15,13 @@ from sava_ros.hardware.serial_backend import SerialBackend
 from sava_ros.hardware.sim_backend import SimBackend
 
 
-@pytest.mark.parametrize(("backend", "options", "skip"), [
-    (SerialBackend, SerialOptions, {"self", "port"}),
-    (SimBackend, SimOptions, {"self", "params", "noise", "x0"}),
-])
+@pytest.mark.parametrize(
+    ("backend", "options", "skip"),
+    [
+        (SerialBackend, SerialOptions, {"self", "port"}),
+        (SimBackend, SimOptions, {"self", "params", "noise", "x0"}),
+    ],
+)
 def test_backend_defaults_come_from_the_options(backend: type, options: type, skip: set[str]) -> None:
     defaults = {f.name: f.default for f in dataclasses.fields(options)}
     params = [p for p in inspect.signature(backend.__init__).parameters.values() if p.name not in skip]
@@ -30,8 +33,12 @@ def test_serial_options_validate_and_build_the_backend() -> None:
     assert opts.on_reset is ResetPolicy.RAISE
     b = make_backend("serial", **opts.backend_options())
     assert isinstance(b, SerialBackend) and b.options == opts
-    for bad, field in (({"port": ""}, "port"), ({"port": "x", "silence_timeout": 0.0}, "silence_timeout"),
-                       ({"port": "x", "on_reset": "ignore"}, "on_reset"), ({"port": "x", "max_queue": 0}, "max_queue")):
+    for bad, field in (
+        ({"port": ""}, "port"),
+        ({"port": "x", "silence_timeout": 0.0}, "silence_timeout"),
+        ({"port": "x", "on_reset": "ignore"}, "on_reset"),
+        ({"port": "x", "max_queue": 0}, "max_queue"),
+    ):
         with pytest.raises(ParameterError, match=field):
             SerialOptions(**bad)
     with pytest.raises(ParameterError, match="read_timeout"):

@@ -35,10 +35,20 @@ def samples(draw: st.DrawFn) -> P.SampleMsg:
 def hellos(draw: st.DrawFn) -> P.Hello:
     n = draw(st.integers(0, 8))
     vals = st.lists(area, min_size=n, max_size=n)
-    return P.Hello(device_id=draw(u32), boot_id=draw(u32), firmware=(draw(u8), draw(u8), draw(u16)),
-                   sensor_mask=draw(u16), sample_rate_hz=draw(u16), command_timeout_ms=draw(u16),
-                   area_min=tuple(draw(vals)), area_max=tuple(draw(vals)), failsafe=tuple(draw(vals)),
-                   onoff_mask=draw(u8), major=draw(u8), minor=draw(u8))
+    return P.Hello(
+        device_id=draw(u32),
+        boot_id=draw(u32),
+        firmware=(draw(u8), draw(u8), draw(u16)),
+        sensor_mask=draw(u16),
+        sample_rate_hz=draw(u16),
+        command_timeout_ms=draw(u16),
+        area_min=tuple(draw(vals)),
+        area_max=tuple(draw(vals)),
+        failsafe=tuple(draw(vals)),
+        onoff_mask=draw(u8),
+        major=draw(u8),
+        minor=draw(u8),
+    )
 
 
 messages = st.one_of(
@@ -69,8 +79,11 @@ def test_golden_frame() -> None:
 GOLDEN = [
     (P.HelloRequest(), 0, "00 02 01 01 03 02 01 05 29 97 01 60 00"),
     (P.Ack(0x0102, 0x10), 5, "00 03 c0 05 09 03 02 01 10 e3 8b 21 14 00"),
-    (P.SampleMsg(t_us=1000, cmd_seq=0x0102, status=0, mask=0b11, values=(0.001, -0.002)), 6,
-     "00 03 90 06 04 15 e8 03 01 01 01 01 01 03 02 01 02 03 0d 6f 12 83 3a 6f 12 03 bb bf 54 f8 04 00"),
+    (
+        P.SampleMsg(t_us=1000, cmd_seq=0x0102, status=0, mask=0b11, values=(0.001, -0.002)),
+        6,
+        "00 03 90 06 04 15 e8 03 01 01 01 01 01 03 02 01 02 03 0d 6f 12 83 3a 6f 12 03 bb bf 54 f8 04 00",
+    ),
 ]
 
 
@@ -81,7 +94,7 @@ def test_more_golden_frames(msg: P.Message, seq: int, wire: str) -> None:
 
 def test_the_golden_frames_in_the_docs_are_valid_frames() -> None:
     doc = (Path(__file__).resolve().parents[2] / "docs" / "hardware.md").read_text()
-    table = doc[doc.index("Golden frames"):doc.index("### 2.3")]
+    table = doc[doc.index("Golden frames") : doc.index("### 2.3")]
     wires = re.findall(r"`(00(?: [0-9a-f]{2})+)`", table)
     assert len(wires) == 4
     for wire in wires:
@@ -117,8 +130,7 @@ def test_sample_channels_nan_where_not_in_mask(msg: P.SampleMsg) -> None:
     ch = msg.channels()
     present = [bool(msg.mask >> k & 1) for k in range(len(CHANNELS))]
     assert np.all(np.isnan(ch[~np.array(present)]))
-    assert P.SampleMsg.from_channels(ch, t_us=msg.t_us, cmd_seq=msg.cmd_seq, status=msg.status,
-                                     mask=msg.mask) == msg
+    assert P.SampleMsg.from_channels(ch, t_us=msg.t_us, cmd_seq=msg.cmd_seq, status=msg.status, mask=msg.mask) == msg
 
 
 def test_command_rejects_non_finite_and_negative() -> None:
@@ -127,13 +139,16 @@ def test_command_rejects_non_finite_and_negative() -> None:
             P.Command((bad, 1e-6))
 
 
-@pytest.mark.parametrize(("msg_type", "payload", "reason"), [
-    (0x7E, b"", "type"),
-    (P.MsgType.ACK, b"\x01", "payload"),
-    (P.MsgType.SAMPLE, struct.pack("<QHBH", 0, 0, 0, 0b11) + b"\x00" * 4, "payload"),
-    (P.MsgType.COMMAND, b"\x00" * 5, "payload"),
-    (P.MsgType.HELLO, b"\x01", "payload"),
-])
+@pytest.mark.parametrize(
+    ("msg_type", "payload", "reason"),
+    [
+        (0x7E, b"", "type"),
+        (P.MsgType.ACK, b"\x01", "payload"),
+        (P.MsgType.SAMPLE, struct.pack("<QHBH", 0, 0, 0, 0b11) + b"\x00" * 4, "payload"),
+        (P.MsgType.COMMAND, b"\x00" * 5, "payload"),
+        (P.MsgType.HELLO, b"\x01", "payload"),
+    ],
+)
 def test_decode_rejects_bad_payloads(msg_type: int, payload: bytes, reason: str) -> None:
     (frame,) = P.FrameParser().feed(P.encode_frame(msg_type, 1, payload))
     with pytest.raises(ProtocolError) as info:
@@ -150,10 +165,8 @@ def test_length_field_mismatch_is_rejected_even_with_a_valid_crc() -> None:
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.lists(messages, min_size=1, max_size=6), st.lists(st.binary(max_size=80), min_size=7, max_size=7),
-       st.data())
-def test_parser_resynchronises_after_garbage(msgs: list[P.Message], garbage: list[bytes],
-                                             data: st.DataObject) -> None:
+@given(st.lists(messages, min_size=1, max_size=6), st.lists(st.binary(max_size=80), min_size=7, max_size=7), st.data())
+def test_parser_resynchronises_after_garbage(msgs: list[P.Message], garbage: list[bytes], data: st.DataObject) -> None:
     """Any bytes between frames cost only themselves: every frame after them still arrives, in order."""
     stream = b"".join(g + P.encode(m, i) for i, (g, m) in enumerate(zip(garbage, msgs, strict=False)))
     stream += garbage[-1]

@@ -39,8 +39,9 @@ class Run:
     def codes(self) -> set[FaultCode]:
         return {f.code for f in self.faults}
 
-    def drive(self, b: SerialBackend, until: Callable[[Run], bool], *, write: bool = True,
-              areas: np.ndarray = A) -> Run:
+    def drive(
+        self, b: SerialBackend, until: Callable[[Run], bool], *, write: bool = True, areas: np.ndarray = A
+    ) -> Run:
         """read -> write cycles until ``until(self)`` holds; fails after BOUND seconds."""
         deadline = time.monotonic() + BOUND
         while not until(self):
@@ -201,14 +202,21 @@ class ScriptedDevice:
 
 
 def hello(boot_id: int = 1) -> P.Hello:
-    return P.Hello(device_id=7, boot_id=boot_id, firmware=(1, 2, 3), sensor_mask=0b111111,
-                   sample_rate_hz=100, command_timeout_ms=50, area_min=(3e-6, 6e-6), area_max=(9e-6, 1.8e-5),
-                   failsafe=(6e-6, 9e-6))
+    return P.Hello(
+        device_id=7,
+        boot_id=boot_id,
+        firmware=(1, 2, 3),
+        sensor_mask=0b111111,
+        sample_rate_hz=100,
+        command_timeout_ms=50,
+        area_min=(3e-6, 6e-6),
+        area_max=(9e-6, 1.8e-5),
+        failsafe=(6e-6, 9e-6),
+    )
 
 
 def sample(t_us: int) -> P.SampleMsg:
-    return P.SampleMsg.from_channels(np.arange(11.0), t_us=t_us, cmd_seq=P.SEQ_UNKNOWN, status=0,
-                                     mask=0b111111)
+    return P.SampleMsg.from_channels(np.arange(11.0), t_us=t_us, cmd_seq=P.SEQ_UNKNOWN, status=0, mask=0b111111)
 
 
 @pytest.fixture
@@ -237,8 +245,14 @@ def test_bad_bytes_never_crash_and_each_kind_is_reported(scripted) -> None:
     dev.seq += 1
     dev.send(P.Nak(3, P.MsgType.COMMAND, P.NakReason.BAD_VALUE), P.FaultMsg(20, 0x0101, True, "valve 1 coil open"))
     dev.send(sample(30), raw=rng.bytes(1000) + b"\x00")
-    run = Run().drive(b, lambda r: len(r.samples) >= 2 and {FaultCode.CORRUPT, FaultCode.PROTOCOL, FaultCode.NAK,
-                                                             FaultCode.DEVICE} <= r.codes(), write=False)
+    run = Run().drive(
+        b,
+        lambda r: (
+            len(r.samples) >= 2
+            and {FaultCode.CORRUPT, FaultCode.PROTOCOL, FaultCode.NAK, FaultCode.DEVICE} <= r.codes()
+        ),
+        write=False,
+    )
     assert [s.t_device_ns for s in run.samples] == [10_000, 30_000]
     np.testing.assert_array_equal(run.samples[0].channels()[:6], np.arange(6.0))
     assert np.all(np.isnan(run.samples[0].channels()[6:]))  # not in the sensor mask
@@ -270,9 +284,20 @@ def test_port_failure_is_an_io_fault_then_an_error(scripted) -> None:
 
 
 def test_fake_device_runs_as_a_process() -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "sava_ros.hardware.fake_device", "--pty", "--mode", "normal",
-                             "--command-timeout-ms", str(round(CALM * 1000))],
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sava_ros.hardware.fake_device",
+            "--pty",
+            "--mode",
+            "normal",
+            "--command-timeout-ms",
+            str(round(CALM * 1000)),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         ready, _, _ = select.select([proc.stdout], [], [], 60.0)  # first start may compile the plant
         assert ready, "the fake device printed no port"

@@ -39,10 +39,12 @@ def test_samples_match_the_plant_for_the_same_commands(model: str) -> None:
             pos, vel, acc = body_kinematics(params, x, road.sample(plant.t)[0])
             b = {name: i for i, name in enumerate(lay.body_names)}
             assert s.seq == k + 1 and s.t_device_ns == round(plant.t * 1e9)
-            np.testing.assert_array_equal(s.stroke, [pos[b["seat"]] - pos[b["sprung"]],
-                                                     x[lay.index("x_s")] - x[lay.index("x_u")]])
-            np.testing.assert_array_equal(s.stroke_rate, [vel[b["seat"]] - vel[b["sprung"]],
-                                                          x[lay.index("v_s")] - x[lay.index("v_u")]])
+            np.testing.assert_array_equal(
+                s.stroke, [pos[b["seat"]] - pos[b["sprung"]], x[lay.index("x_s")] - x[lay.index("x_u")]]
+            )
+            np.testing.assert_array_equal(
+                s.stroke_rate, [vel[b["seat"]] - vel[b["sprung"]], x[lay.index("v_s")] - x[lay.index("v_u")]]
+            )
             np.testing.assert_array_equal(s.pressure, [x[lay.dp1], x[lay.dp2]])
             np.testing.assert_array_equal(s.acceleration, [acc[b["seat"]], acc[b["sprung"]], acc[b["unsprung"]]])
             np.testing.assert_array_equal(s.valve_area, [x[lay.av1], x[lay.av2]])

@@ -25,8 +25,9 @@ class EchoBackend:
         self.is_open = False
 
     def write_areas(self, areas: np.ndarray, t: float) -> None:
-        self._last = Sample(t_device_ns=round(t * 1e9), t_host_ns=time.time_ns(),
-                            valve_area=self.gain * np.asarray(areas, dtype=float))
+        self._last = Sample(
+            t_device_ns=round(t * 1e9), t_host_ns=time.time_ns(), valve_area=self.gain * np.asarray(areas, dtype=float)
+        )
 
     def read_sample(self, timeout: float) -> Sample | None:
         sample, self._last = self._last, None
@@ -42,8 +43,9 @@ class EchoBackend:
         self.open()
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.close()
 
 

@@ -28,8 +28,16 @@ pytestmark = pytest.mark.ros
 OFFLINE_REL = 1e-9
 
 
-def config(bag: Path | None, *, model: str = "lumped", road: str = "white-noise", duration: float = 0.5,
-           mode: str = "lockstep", controller: str = "lyapunov", case: str = "both") -> GraphConfig:
+def config(
+    bag: Path | None,
+    *,
+    model: str = "lumped",
+    road: str = "white-noise",
+    duration: float = 0.5,
+    mode: str = "lockstep",
+    controller: str = "lyapunov",
+    case: str = "both",
+) -> GraphConfig:
     params = PlantParams.default(model)
     subs = 2 if bag else 1
     return GraphConfig(
@@ -37,7 +45,8 @@ def config(bag: Path | None, *, model: str = "lumped", road: str = "white-noise"
         plant=PlantRunConfig(mode=mode, duration=duration, min_state_subscribers=subs),
         controller=ControllerRunConfig(mode=mode, controller=controller, case=case, min_subscribers=subs),
         road=RoadRunConfig(mode=mode, road=road, duration=duration, seed=4, min_subscribers=subs),
-        recorder=RecorderRunConfig(path=str(bag)) if bag else None)
+        recorder=RecorderRunConfig(path=str(bag)) if bag else None,
+    )
 
 
 def recorded(bag: Path, topic: str) -> list[JointArrays]:
@@ -63,8 +72,9 @@ def test_lockstep_is_deterministic_and_equals_offline(tmp_path: Path) -> None:
         assert np.array_equal(sa.position, sb.position) and np.array_equal(sa.velocity, sb.velocity)
         assert np.array_equal(sa.effort, sb.effort, equal_nan=True)
     p = PlantParams()
-    offline = simulate(p, make_road("white-noise", duration=0.5, seed=4), make_controller("lyapunov", p, "both"),
-                       duration=0.5)
+    offline = simulate(
+        p, make_road("white-noise", duration=0.5, seed=4), make_controller("lyapunov", p, "both"), duration=0.5
+    )
     x = np.array([unpack_state(layout_for("lumped"), s) for s in a])
     np.testing.assert_array_equal(x, offline.x)
     seat = np.array([s.effort[s.names.index("seat")] for s in a])
@@ -96,8 +106,13 @@ def test_realtime_1khz_keeps_sim_time_on_the_wall_clock(tmp_path: Path) -> None:
 def test_bad_parameter_ends_the_node_with_one_clear_line() -> None:
     with allocate_domain() as lease:
         for args in (["-p", "duration:=-1.0"], ["-p", "model:=car"], ["-p", "sava_seat.A_vmin_ratio:=1.5"]):
-            proc = subprocess.run([sys.executable, "-m", "sava_ros.nodes.plant", "--ros-args", *args],
-                                  capture_output=True, text=True, timeout=60, env=lease.env())
+            proc = subprocess.run(
+                [sys.executable, "-m", "sava_ros.nodes.plant", "--ros-args", *args],
+                capture_output=True,
+                text=True,
+                timeout=60,
+                env=lease.env(),
+            )
             out = proc.stdout + proc.stderr
             assert proc.returncode == 2, out
             assert "Traceback" not in out

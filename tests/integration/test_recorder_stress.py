@@ -23,11 +23,23 @@ MIN_RATE = 20_000
 def test_burst_is_recorded_without_loss(tmp_path: Path) -> None:
     bag = tmp_path / "stress"
     with allocate_domain() as lease:
-        rec = Launcher([NodeSpec("recorder", node_argv("sava_ros.nodes.recorder", params={
-            "path": str(bag), "discovery_period": 0.2}))], env=lease.env(), sink=lambda line: None)
+        rec = Launcher(
+            [
+                NodeSpec(
+                    "recorder", node_argv("sava_ros.nodes.recorder", params={"path": str(bag), "discovery_period": 0.2})
+                )
+            ],
+            env=lease.env(),
+            sink=lambda line: None,
+        )
         with rec:
-            proc = subprocess.run([sys.executable, str(Path(__file__).with_name("stress_publisher.py")), str(N)],
-                                  capture_output=True, text=True, timeout=300, env=lease.env())
+            proc = subprocess.run(
+                [sys.executable, str(Path(__file__).with_name("stress_publisher.py")), str(N)],
+                capture_output=True,
+                text=True,
+                timeout=300,
+                env=lease.env(),
+            )
             assert proc.returncode == 0, proc.stderr
             sent, rate = proc.stdout.split()[1], float(proc.stdout.split()[3])
             print(f"published {sent} messages at {rate:.0f} msg/s")

@@ -14,16 +14,18 @@ def paper_A_corrected(p: PlantParams) -> np.ndarray:
     ka, ca, ma, ks, ms, ku, mu = s.k_a, s.c_a, s.m_a, v.k_s, v.m_s, v.k_u, v.m_u
     A1, A2 = p.sava_seat.A_p, p.sava_suspension.A_p
     a1, a2 = hyd.alpha(p.sava_seat, p.fluid), hyd.alpha(p.sava_suspension, p.fluid)
-    return np.array([
-        [0, 0, 0, 1, 0, 0, 0, 0],
-        [0, 0, 0, 0, 1, 0, 0, 0],
-        [0, 0, 0, 0, 0, 1, 0, 0],
-        [-ka / ma, ka / ma, 0, -ca / ma, ca / ma, 0, -A1 / ma, 0],
-        [ka / ms, -(ka + ks) / ms, ks / ms, ca / ms, -ca / ms, 0, A1 / ms, -A2 / ms],
-        [0, ks / mu, -(ks + ku) / mu, 0, 0, 0, 0, A2 / mu],
-        [0, 0, 0, a1 * A1, -a1 * A1, 0, 0, 0],
-        [0, 0, 0, 0, a2 * A2, -a2 * A2, 0, 0],
-    ])
+    return np.array(
+        [
+            [0, 0, 0, 1, 0, 0, 0, 0],
+            [0, 0, 0, 0, 1, 0, 0, 0],
+            [0, 0, 0, 0, 0, 1, 0, 0],
+            [-ka / ma, ka / ma, 0, -ca / ma, ca / ma, 0, -A1 / ma, 0],
+            [ka / ms, -(ka + ks) / ms, ks / ms, ca / ms, -ca / ms, 0, A1 / ms, -A2 / ms],
+            [0, ks / mu, -(ks + ku) / mu, 0, 0, 0, 0, A2 / mu],
+            [0, 0, 0, a1 * A1, -a1 * A1, 0, 0, 0],
+            [0, 0, 0, 0, a2 * A2, -a2 * A2, 0, 0],
+        ]
+    )
 
 
 def test_lumped_A_is_the_corrected_paper_matrix() -> None:
@@ -57,8 +59,16 @@ def test_iso_seat_node_is_eq15_corrected() -> None:
     c_sum = h.c_h + h.c_b + s.c_a
     row = lm.A[lm.layout.index("x_a")] * c_sum
     ix = lm.layout.index
-    expect = {"x_b": h.k_b, "x_a": -(h.k_h + h.k_b + s.k_a), "x_h": h.k_h, "v_b": h.c_b, "v_h": h.c_h,
-              "x_s": s.k_a, "v_s": s.c_a, "dP1": -p.sava_seat.A_p}
+    expect = {
+        "x_b": h.k_b,
+        "x_a": -(h.k_h + h.k_b + s.k_a),
+        "x_h": h.k_h,
+        "v_b": h.c_b,
+        "v_h": h.c_h,
+        "x_s": s.k_a,
+        "v_s": s.c_a,
+        "dP1": -p.sava_seat.A_p,
+    }
     for name, value in expect.items():
         assert row[ix(name)] == pytest.approx(value, rel=1e-12), name
     others = [k for k in range(lm.A.shape[0]) if lm.layout.names[k] not in expect]

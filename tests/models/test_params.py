@@ -16,13 +16,16 @@ from sava_ros.models.params import (
 )
 
 
-@pytest.mark.parametrize(("cls", "field", "value"), [
-    (VehicleParams, "m_s", -1.0),
-    (VehicleParams, "k_u", 0.0),
-    (SeatParams, "m_a", float("nan")),
-    (SavaParams, "C_d", 1.5),
-    (SavaParams, "A_vmin_ratio", 1.0),
-])
+@pytest.mark.parametrize(
+    ("cls", "field", "value"),
+    [
+        (VehicleParams, "m_s", -1.0),
+        (VehicleParams, "k_u", 0.0),
+        (SeatParams, "m_a", float("nan")),
+        (SavaParams, "C_d", 1.5),
+        (SavaParams, "A_vmin_ratio", 1.0),
+    ],
+)
 def test_bad_value_names_the_field(cls: type, field: str, value: float) -> None:
     with pytest.raises(ParameterError) as info:
         cls(**{field: value})
@@ -36,10 +39,15 @@ def test_defaults_are_the_paper_values() -> None:
     assert (p.vehicle.k_u, p.vehicle.k_s, p.seat.k_a, p.seat.c_a) == (300_000.0, 25_000.0, 23_424.8, 350.0)
     assert (p.vehicle.m_u, p.vehicle.m_s, p.seat.m_a) == (60.0, 270.0, 54.5)
     assert (p.human.m_h, p.human.k_h, p.human.c_h, p.human.m_b, p.human.k_b, p.human.c_b) == (
-        7.0, 24_000.0, 190.0, 47.0, 68_000.0, 1_540.0)
+        7.0,
+        24_000.0,
+        190.0,
+        47.0,
+        68_000.0,
+        1_540.0,
+    )
     assert (p.sava_seat.A_p, p.sava_seat.stroke, p.sava_seat.A_vmax) == (6.95e-4, 0.0381, 0.9048e-5)
-    assert (p.sava_suspension.A_p, p.sava_suspension.stroke, p.sava_suspension.A_vmax) == (
-        1.2e-3, 0.0762, 1.8096e-5)
+    assert (p.sava_suspension.A_p, p.sava_suspension.stroke, p.sava_suspension.A_vmax) == (1.2e-3, 0.0762, 1.8096e-5)
     assert p.sava_seat.C_d == p.sava_suspension.C_d == 0.842
 
 
@@ -77,7 +85,6 @@ def test_yaml_subset_and_errors(tmp_path) -> None:
 
 def test_passive_opening_outside_valve_range_is_refused() -> None:
     # A 500 % damping target needs an opening far below A_vmin.
-    p = PlantParams().replace(sava_seat=dataclasses.replace(SavaParams(), target_damping_ratio=1.9,
-                                                            A_vmin_ratio=0.9))
+    p = PlantParams().replace(sava_seat=dataclasses.replace(SavaParams(), target_damping_ratio=1.9, A_vmin_ratio=0.9))
     with pytest.raises(ParameterError, match="sava_seat"):
         hyd.passive_areas(p)

@@ -32,19 +32,39 @@ def recorder_spec(bag: Path, **params: Any) -> NodeSpec:
 
 
 def road_spec(duration: float) -> NodeSpec:
-    return NodeSpec("road", node_argv("sava_ros.nodes.road", params={
-        "mode": "realtime", "road": "white-noise", "duration": duration, "seed": 3}))
+    return NodeSpec(
+        "road",
+        node_argv(
+            "sava_ros.nodes.road", params={"mode": "realtime", "road": "white-noise", "duration": duration, "seed": 3}
+        ),
+    )
 
 
 def controller_spec(*, subscribers: int = 1) -> NodeSpec:
-    return NodeSpec("controller", node_argv("sava_ros.nodes.controller", params={
-        "mode": "realtime", "max_state_age": MAX_STATE_AGE_S, "min_subscribers": subscribers}))
+    return NodeSpec(
+        "controller",
+        node_argv(
+            "sava_ros.nodes.controller",
+            params={"mode": "realtime", "max_state_age": MAX_STATE_AGE_S, "min_subscribers": subscribers},
+        ),
+    )
 
 
 def plant_spec(duration: float, *, subscribers: int = 1, finishes: bool = True) -> NodeSpec:
-    return NodeSpec("plant", node_argv("sava_ros.nodes.plant", params={
-        "mode": "realtime", "duration": duration, "command_timeout": COMMAND_TIMEOUT_S,
-        "min_state_subscribers": subscribers, "start_timeout": 60.0}), finishes=finishes)
+    return NodeSpec(
+        "plant",
+        node_argv(
+            "sava_ros.nodes.plant",
+            params={
+                "mode": "realtime",
+                "duration": duration,
+                "command_timeout": COMMAND_TIMEOUT_S,
+                "min_state_subscribers": subscribers,
+                "start_timeout": 60.0,
+            },
+        ),
+        finishes=finishes,
+    )
 
 
 def graph_specs(bag: Path | None, duration: float) -> list[NodeSpec]:
@@ -122,8 +142,9 @@ def wait_for_states(context: object, n: int, timeout: float = 60.0) -> None:
     count_states(context, timeout, stop_at=n)
 
 
-def count_states(context: object, duration: float, *, stop_at: int | None = None,
-                 on_message: Callable[[Any], None] | None = None) -> int:
+def count_states(
+    context: object, duration: float, *, stop_at: int | None = None, on_message: Callable[[Any], None] | None = None
+) -> int:
     """Count /sava/state messages received here for ``duration`` seconds (or until ``stop_at``)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -202,5 +223,11 @@ def command_receive_times(bag: Path, *, strict: bool = True) -> np.ndarray:
 
 def sava(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
     """The ``sava`` command line in a subprocess (exit code, stdout, stderr)."""
-    return subprocess.run([sys.executable, "-m", "sava_ros.cli.main", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=REPO, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "sava_ros.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=REPO,
+        check=False,
+    )

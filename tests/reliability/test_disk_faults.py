@@ -41,17 +41,28 @@ def start_recorder(bag: Path, log_dir: Path, fsize: int | None) -> subprocess.Po
             resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
 
     env = {**os.environ, "ROS_LOG_DIR": str(log_dir), "PYTHONUNBUFFERED": "1"}  # logs: not under the limit's bag
-    return subprocess.Popen(recorder_spec(bag).argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, preexec_fn=limit, start_new_session=True)
+    return subprocess.Popen(
+        recorder_spec(bag).argv,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        preexec_fn=limit,
+        start_new_session=True,
+    )
 
 
-def record_until_the_disk_fails(bag: Path, tmp_path: Path, launch: Callable[..., Launcher],
-                                fsize: int | None) -> tuple[int, str, float]:
+def record_until_the_disk_fails(
+    bag: Path, tmp_path: Path, launch: Callable[..., Launcher], fsize: int | None
+) -> tuple[int, str, float]:
     """Run the realtime graph into a recorder that hits the disk fault; (exit code, output, seconds)."""
     rec = start_recorder(bag, tmp_path / "logs", fsize)
     try:
-        specs: list[NodeSpec] = [road_spec(RUN_S), controller_spec(subscribers=1),
-                                 plant_spec(RUN_S, subscribers=2, finishes=False)]
+        specs: list[NodeSpec] = [
+            road_spec(RUN_S),
+            controller_spec(subscribers=1),
+            plant_spec(RUN_S, subscribers=2, finishes=False),
+        ]
         graph = launch(specs)
         t0 = time.monotonic()
         try:
@@ -92,8 +103,7 @@ def repair_elsewhere(bag: Path, dest: Path) -> None:
     assert sava("bag", "info", str(copy)).returncode == 0
 
 
-def test_file_size_limit_ends_the_recorder_with_one_clear_line(tmp_path: Path,
-                                                               launch: Callable[..., Launcher]) -> None:
+def test_file_size_limit_ends_the_recorder_with_one_clear_line(tmp_path: Path, launch: Callable[..., Launcher]) -> None:
     bag = tmp_path / "bag"
     code, out, elapsed = record_until_the_disk_fails(bag, tmp_path, launch, FSIZE_LIMIT)
     check_failed_recording(bag, code, out, "File too large")
@@ -106,8 +116,12 @@ def small_fs(tmp_path: Path) -> Iterator[Path]:
     """A TMPFS_MIB tmpfs mounted for the test (root only), unmounted however the test ends."""
     mnt = tmp_path / "small"
     mnt.mkdir()
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={TMPFS_MIB}m", "tmpfs", str(mnt)],
-                          capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={TMPFS_MIB}m", "tmpfs", str(mnt)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     if proc.returncode != 0:
         pytest.skip(f"cannot mount a small tmpfs here (needs root and mount rights): {proc.stderr.strip()}")
     try:
@@ -117,8 +131,9 @@ def small_fs(tmp_path: Path) -> Iterator[Path]:
 
 
 @pytest.mark.slow
-def test_full_filesystem_ends_the_recorder_with_one_clear_line(tmp_path: Path, small_fs: Path,
-                                                               launch: Callable[..., Launcher]) -> None:
+def test_full_filesystem_ends_the_recorder_with_one_clear_line(
+    tmp_path: Path, small_fs: Path, launch: Callable[..., Launcher]
+) -> None:
     bag = small_fs / "bag"
     code, out, elapsed = record_until_the_disk_fails(bag, tmp_path, launch, None)
     check_failed_recording(bag, code, out, "No space left on device")

@@ -48,8 +48,10 @@ BAG_TIMEOUT_S = 10.0
 #: unchecked length field (up to 2**64) would ask for.
 BAG_PEAK_BYTES = 64 * 2**20
 
-SETTINGS = {"deadline": None, "suppress_health_check": [HealthCheck.function_scoped_fixture,
-                                                         HealthCheck.too_slow, HealthCheck.data_too_large]}
+SETTINGS = {
+    "deadline": None,
+    "suppress_health_check": [HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
+}
 tried: dict[str, int] = {}
 
 
@@ -69,8 +71,10 @@ def run(name: str, prop: Any, *args: Any) -> None:
 
 PARAMS = PlantParams()
 LIMITS = hyd.area_limits(PARAMS)
-hostile_float = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(
-    [0.0, -0.0, 1e308, -1e308, 5e-324, float("nan"), float("inf"), -float("inf"), 1e-6, -1.0, 1.0]))
+hostile_float = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0.0, -0.0, 1e308, -1e308, 5e-324, float("nan"), float("inf"), -float("inf"), 1e-6, -1.0, 1.0]),
+)
 names = st.lists(st.one_of(st.sampled_from([*VALVE_ENTRIES, "valve_extra", ""]), st.text(max_size=12)), max_size=5)
 
 
@@ -79,8 +83,13 @@ def joint_arrays(draw: st.DrawFn) -> JointArrays:
     n = draw(names)
     length = draw(st.one_of(st.just(len(n)), st.integers(0, 6)))  # often consistent, sometimes ragged
     arr = lambda k: np.array(draw(st.lists(hostile_float, min_size=k, max_size=k)), dtype=float)  # noqa: E731
-    return JointArrays(tuple(n), arr(length), arr(draw(st.integers(0, 4))), arr(draw(st.integers(0, 4))),
-                       draw(st.integers(0, 2**63 - 1)))
+    return JointArrays(
+        tuple(n),
+        arr(length),
+        arr(draw(st.integers(0, 4))),
+        arr(draw(st.integers(0, 4))),
+        draw(st.integers(0, 2**63 - 1)),
+    )
 
 
 @settings(max_examples=GUARD_EXAMPLES, **SETTINGS)
@@ -107,6 +116,7 @@ def test_guard_output_is_always_finite_and_inside_the_valve_limits() -> None:
 
 
 # ---------------------------------------------------------------------------------------- bag reader
+
 
 class _Hang(BaseException):
     """Raised by the alarm; a BaseException so that no ``except OSError`` in the reader can swallow it."""
@@ -156,7 +166,7 @@ def damaged(data: bytes, how: tuple[str, Any]) -> bytes:
     if kind == "overwrite":
         where, blob = arg
         k = int(where * len(data))
-        return data[:k] + blob + data[k + len(blob):]
+        return data[:k] + blob + data[k + len(blob) :]
     if kind == "random":
         return arg
     return b"\x89MCAP0\r\n" + arg
@@ -200,9 +210,28 @@ def test_damaged_bag_files_give_a_bag_error_and_nothing_else(tmp_path: Path, bag
 
 csv_cell = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
-    st.integers(-10**6, 10**6).map(str),
-    st.sampled_from(["", " ", "nan", "inf", "-inf", "1e400", "1_000", "0x10", "distance_m", "height_m", "１",
-                     "1e-320", "--1", "1,2", "#", "\x00", "\ufeff0"]),
+    st.integers(-(10**6), 10**6).map(str),
+    st.sampled_from(
+        [
+            "",
+            " ",
+            "nan",
+            "inf",
+            "-inf",
+            "1e400",
+            "1_000",
+            "0x10",
+            "distance_m",
+            "height_m",
+            "１",
+            "1e-320",
+            "--1",
+            "1,2",
+            "#",
+            "\x00",
+            "\ufeff0",
+        ]
+    ),
     st.text(max_size=8),
 )
 csv_line = st.one_of(
@@ -213,7 +242,8 @@ csv_line = st.one_of(
 csv_text = st.one_of(
     st.lists(csv_line, max_size=30).map("\n".join),
     st.lists(st.tuples(st.floats(0, 100), st.floats(-0.1, 0.1)), min_size=2, max_size=30).map(
-        lambda rows: "distance_m,height_m\n" + "\n".join(f"{i + s},{z}" for i, (s, z) in enumerate(rows))),
+        lambda rows: "distance_m,height_m\n" + "\n".join(f"{i + s},{z}" for i, (s, z) in enumerate(rows))
+    ),
     st.text(max_size=300),
 )
 _LINE_ERROR = re.compile(r":(\d+): ")
@@ -234,7 +264,7 @@ def csv_property(tmp_path: Path, text: str, raw: bool, junk: bytes) -> None:
     except RoadError as err:
         message = str(err)
         assert message.startswith(str(path))
-        match = _LINE_ERROR.search(message[len(str(path)):][:20])
+        match = _LINE_ERROR.search(message[len(str(path)) :][:20])
         if match is None:  # a whole-file problem: unreadable, or too few rows
             assert "cannot read" in message or "data rows" in message, message
         else:
@@ -264,6 +294,7 @@ def test_csv_road_loader_gives_a_profile_or_a_road_error_with_its_line(tmp_path:
 
 # --------------------------------------------------------------------------------- YAML param loader
 
+
 def _field_names(d: dict[str, Any]) -> list[str]:
     out = []
     for k, v in d.items():
@@ -274,13 +305,23 @@ def _field_names(d: dict[str, Any]) -> list[str]:
 
 
 KEYS = sorted(set(_field_names(to_dict(PlantParams()))))
-scalar = st.one_of(st.none(), st.booleans(), st.integers(), st.integers(-(10**400), 10**400),
-                   st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=10),
-                   st.sampled_from(["lumped", "iso", "car", "1e3", ".nan"]))
-key = st.one_of(st.sampled_from(KEYS), st.text(max_size=8), st.integers(-3, 3), st.booleans(), st.none(),
-                st.floats(allow_nan=False))
-document = st.recursive(scalar, lambda children: st.one_of(
-    st.lists(children, max_size=4), st.dictionaries(key, children, max_size=6)), max_leaves=25)
+scalar = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(),
+    st.integers(-(10**400), 10**400),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=10),
+    st.sampled_from(["lumped", "iso", "car", "1e3", ".nan"]),
+)
+key = st.one_of(
+    st.sampled_from(KEYS), st.text(max_size=8), st.integers(-3, 3), st.booleans(), st.none(), st.floats(allow_nan=False)
+)
+document = st.recursive(
+    scalar,
+    lambda children: st.one_of(st.lists(children, max_size=4), st.dictionaries(key, children, max_size=6)),
+    max_leaves=25,
+)
 
 
 def realistic(base: dict[str, Any], draw: st.DrawFn) -> dict[str, Any]:
@@ -304,16 +345,35 @@ def yaml_text(draw: st.DrawFn) -> str:
     if kind == "realistic":
         return yaml.safe_dump(realistic(to_dict(PlantParams()), draw))
     if kind == "edge":
-        return draw(st.sampled_from([
-            "", "~", "[]", "- 1", "a: 2001-02-30", "vehicle: 2001-02-30", "integration: {substeps: 1e400}",
-            "integration: {substeps: .inf}", "integration: {substeps: .nan}", "vehicle: {m_s: 1e400}",
-            "vehicle: {m_s: 10000000000000000000000000000000000000000000000000000000000000000000000000000"
-            "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
-            "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
-            "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000}",
-            "1: 2", "{? [1, 2] : 3}", "&a [*a]", "!!python/object:os.system 'true'", "[" * 2000,
-            "vehicle: &v {m_s: 300.0}\nseat: *v", "model: 2", "model: [lumped]", "%YAML 1.1\n---\na: b\n...\n--- c",
-        ]))
+        return draw(
+            st.sampled_from(
+                [
+                    "",
+                    "~",
+                    "[]",
+                    "- 1",
+                    "a: 2001-02-30",
+                    "vehicle: 2001-02-30",
+                    "integration: {substeps: 1e400}",
+                    "integration: {substeps: .inf}",
+                    "integration: {substeps: .nan}",
+                    "vehicle: {m_s: 1e400}",
+                    "vehicle: {m_s: 10000000000000000000000000000000000000000000000000000000000000000000000000000"
+                    "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+                    "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+                    "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000}",
+                    "1: 2",
+                    "{? [1, 2] : 3}",
+                    "&a [*a]",
+                    "!!python/object:os.system 'true'",
+                    "[" * 2000,
+                    "vehicle: &v {m_s: 300.0}\nseat: *v",
+                    "model: 2",
+                    "model: [lumped]",
+                    "%YAML 1.1\n---\na: b\n...\n--- c",
+                ]
+            )
+        )
     return draw(st.text(max_size=200))
 
 

@@ -13,19 +13,22 @@ from sava_ros.road.measured import read_profile_csv
 BIG_INT = "1" + "0" * 400  # YAML reads it as a Python int beyond the float range
 
 
-@pytest.mark.parametrize(("text", "error", "words"), [
-    ("1: 2\n", ConfigFileError, "key 1 is not a parameter name"),  # was TypeError in str.join
-    ("A_p: 1\nnull: 2\n", ConfigFileError, "key None is not a parameter name"),  # was TypeError in sorted
-    ("fluid:\n  1: null\n", ConfigFileError, "fluid: key 1"),
-    (f"vehicle: {{m_s: {BIG_INT}}}\n", ParameterError, "vehicle.m_s: must be a finite number"),  # OverflowError
-    (f"integration: {{substeps: {BIG_INT}}}\n", ParameterError, "integration.substeps: must be a finite"),
-    ("integration: {substeps: .nan}\n", ParameterError, "must be a finite number"),  # was ValueError in int()
-    ("integration: {substeps: .inf}\n", ParameterError, "must be a finite number"),  # was OverflowError
-    ("vehicle: {m_s: .nan}\n", ParameterError, "vehicle.m_s"),
-    ("vehicle: 2001-02-30\n", ConfigFileError, "not valid YAML: ValueError"),  # yaml's own ValueError
-    ("vehicle: {m_s: !!float abc}\n", ConfigFileError, "not valid YAML"),
-    ("[" * 2000, ConfigFileError, "not valid YAML"),  # RecursionError inside yaml
-])
+@pytest.mark.parametrize(
+    ("text", "error", "words"),
+    [
+        ("1: 2\n", ConfigFileError, "key 1 is not a parameter name"),  # was TypeError in str.join
+        ("A_p: 1\nnull: 2\n", ConfigFileError, "key None is not a parameter name"),  # was TypeError in sorted
+        ("fluid:\n  1: null\n", ConfigFileError, "fluid: key 1"),
+        (f"vehicle: {{m_s: {BIG_INT}}}\n", ParameterError, "vehicle.m_s: must be a finite number"),  # OverflowError
+        (f"integration: {{substeps: {BIG_INT}}}\n", ParameterError, "integration.substeps: must be a finite"),
+        ("integration: {substeps: .nan}\n", ParameterError, "must be a finite number"),  # was ValueError in int()
+        ("integration: {substeps: .inf}\n", ParameterError, "must be a finite number"),  # was OverflowError
+        ("vehicle: {m_s: .nan}\n", ParameterError, "vehicle.m_s"),
+        ("vehicle: 2001-02-30\n", ConfigFileError, "not valid YAML: ValueError"),  # yaml's own ValueError
+        ("vehicle: {m_s: !!float abc}\n", ConfigFileError, "not valid YAML"),
+        ("[" * 2000, ConfigFileError, "not valid YAML"),  # RecursionError inside yaml
+    ],
+)
 def test_yaml_inputs_that_crashed_the_loader(tmp_path: Path, text: str, error: type[Exception], words: str) -> None:
     path = tmp_path / "p.yaml"
     path.write_text(text)

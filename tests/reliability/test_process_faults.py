@@ -82,9 +82,12 @@ def wait_log(graph: Launcher, name: str, text: str, timeout: float = 60.0) -> No
 
 def start_graph(launch: Callable[..., Launcher], bag: Path) -> dict[str, Launcher]:
     """Each node in its own launcher, so that any one can be killed and restarted."""
-    return {"recorder": launch([recorder_spec(bag)]), "road": launch([road_spec(LONG_RUN_S)]),
-            "controller": launch([controller_spec(subscribers=2)]),  # as `sava graph --bag` runs it
-            "plant": launch([plant_spec(LONG_RUN_S, subscribers=2, finishes=False)])}
+    return {
+        "recorder": launch([recorder_spec(bag)]),
+        "road": launch([road_spec(LONG_RUN_S)]),
+        "controller": launch([controller_spec(subscribers=2)]),  # as `sava graph --bag` runs it
+        "plant": launch([plant_spec(LONG_RUN_S, subscribers=2, finishes=False)]),
+    }
 
 
 def collect_valves(context: object, seconds: float) -> np.ndarray:
@@ -100,7 +103,8 @@ def collect_valves(context: object, seconds: float) -> np.ndarray:
 
 @pytest.mark.slow
 def test_killed_plant_makes_the_controller_report_stale_state_and_stop(
-        tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
+    tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object
+) -> None:
     bag = tmp_path / "bag"
     nodes = start_graph(launch, bag)
     wait_for_states(rclpy_context, WARMUP_STATES)
@@ -126,15 +130,18 @@ def test_killed_plant_makes_the_controller_report_stale_state_and_stop(
     assert np.any(cmd > t_restart), "control did not resume with the new plant"
     later = [int(v["commands"]) for t, _, _, v in diag if t > t_restart]
     assert later and max(later) > int(dead[-1][3]["commands"]), "the controller's command count did not move again"
-    print(f"\nplant killed: controller diagnostics say 'state stale' {first_stale - t_kill:.2f} s later "
-          f"({len(dead)} stale reports while dead, commands frozen at {dead[0][3]['commands']}; the last command "
-          f"answered a queued state {1e3 * last_after_kill:.0f} ms after the kill); "
-          f"{int(np.sum(cmd > t_restart))} commands after the restart")
+    print(
+        f"\nplant killed: controller diagnostics say 'state stale' {first_stale - t_kill:.2f} s later "
+        f"({len(dead)} stale reports while dead, commands frozen at {dead[0][3]['commands']}; the last command "
+        f"answered a queued state {1e3 * last_after_kill:.0f} ms after the kill); "
+        f"{int(np.sum(cmd > t_restart))} commands after the restart"
+    )
 
 
 @pytest.mark.slow
 def test_killed_road_leaves_the_plant_running_on_the_last_sample_and_a_new_road_resumes(
-        tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
+    tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object
+) -> None:
     bag = tmp_path / "bag"
     nodes = start_graph(launch, bag)
     wait_for_states(rclpy_context, WARMUP_STATES)
@@ -160,9 +167,11 @@ def test_killed_road_leaves_the_plant_running_on_the_last_sample_and_a_new_road_
     stale = [t for t, msg, _ in plant if t > t_kill and msg.startswith("road stale")]
     steps = max((int(v["road_stale_steps"]) for *_, v in plant), default=0)
     first = stale[0] - t_kill if stale else float("nan")
-    print(f"\nroad killed: the plant kept publishing {in_gap} states in {gap[1] - gap[0]:.1f} s without a road "
-          f"(it holds the last sample); {steps} steps counted as road_stale_steps, first 'road stale' "
-          f"diagnostics {first:.2f} s after the kill; valves at fail-safe in {at_failsafe:.1%}")
+    print(
+        f"\nroad killed: the plant kept publishing {in_gap} states in {gap[1] - gap[0]:.1f} s without a road "
+        f"(it holds the last sample); {steps} steps counted as road_stale_steps, first 'road stale' "
+        f"diagnostics {first:.2f} s after the kill; valves at fail-safe in {at_failsafe:.1%}"
+    )
     assert in_gap > 100, "the plant stopped when the road died"
     assert len(valves) > 100 and at_failsafe < CONTROL_GOES_ON_MAX_FAILSAFE, "control stopped when the road died"
     assert stale and stale[0] < t_restart, "the plant did not report the dead road in its diagnostics"
@@ -170,7 +179,8 @@ def test_killed_road_leaves_the_plant_running_on_the_last_sample_and_a_new_road_
 
 
 def test_killed_recorder_leaves_the_graph_running_and_a_repairable_bag(
-        tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
+    tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object
+) -> None:
     bag, bag2 = tmp_path / "bag", tmp_path / "bag2"
     nodes = start_graph(launch, bag)
     wait_for_states(rclpy_context, WARMUP_STATES)
@@ -185,8 +195,10 @@ def test_killed_recorder_leaves_the_graph_running_and_a_repairable_bag(
     nodes["recorder2"].stop()
     assert topic_counts(bag2)["/sava/state"] > 100, "the restarted recorder did not record"
     at_failsafe = float(np.mean(np.all(valves == PASSIVE, axis=1))) if len(valves) else 1.0
-    print(f"\nrecorder killed: {len(valves)} states in {DEAD_S:g} s without it, valves at fail-safe in "
-          f"{at_failsafe:.1%} of them")
+    print(
+        f"\nrecorder killed: {len(valves)} states in {DEAD_S:g} s without it, valves at fail-safe in "
+        f"{at_failsafe:.1%} of them"
+    )
     assert len(valves) > 100, "the plant stopped when the recorder died"
     assert at_failsafe < CONTROL_GOES_ON_MAX_FAILSAFE, "control stopped when the recorder died"
     check_killed_bag(bag)
@@ -222,16 +234,20 @@ def check_killed_bag(bag: Path) -> None:
         for conn, _, _ in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
     assert counts == readable
-    print(f"killed recorder's bag: {total} messages readable up to the last chunk; after `sava bag repair`: "
-          f"index + metadata.yaml rebuilt, mcap and rosbags read {total}")
+    print(
+        f"killed recorder's bag: {total} messages readable up to the last chunk; after `sava bag repair`: "
+        f"index + metadata.yaml rebuilt, mcap and rosbags read {total}"
+    )
 
 
 def test_run_graph_names_the_node_that_was_killed(tmp_path: Path, ros_domain: object) -> None:
-    cfg = GraphConfig(params=PlantParams(),  # as `sava graph --mode realtime --bag` configures it
-                      plant=PlantRunConfig(mode="realtime", duration=60.0, min_state_subscribers=2),
-                      controller=ControllerRunConfig(mode="realtime", min_subscribers=2),
-                      road=RoadRunConfig(mode="realtime", duration=60.0, min_subscribers=2),
-                      recorder=RecorderRunConfig(path=str(tmp_path / "bag")))
+    cfg = GraphConfig(
+        params=PlantParams(),  # as `sava graph --mode realtime --bag` configures it
+        plant=PlantRunConfig(mode="realtime", duration=60.0, min_state_subscribers=2),
+        controller=ControllerRunConfig(mode="realtime", min_subscribers=2),
+        road=RoadRunConfig(mode="realtime", duration=60.0, min_subscribers=2),
+        recorder=RecorderRunConfig(path=str(tmp_path / "bag")),
+    )
     lines: list[str] = []
     outcome: list[BaseException | dict[str, Any]] = []
 
@@ -294,7 +310,8 @@ LEASE_S = 20.0
 
 @pytest.mark.slow
 def test_recorder_dead_past_the_dds_lease_does_not_stop_control(
-        tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
+    tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object
+) -> None:
     """The controller holds its first command until min_subscribers (plant + recorder) are matched; that
     must not stop control when the recorder dies and DDS finally unmatches it."""
     nodes = start_graph(launch, tmp_path / "bag")
@@ -304,14 +321,22 @@ def test_recorder_dead_past_the_dds_lease_does_not_stop_control(
     shares = []
     while time.monotonic() - t0 < LEASE_S + 10.0:
         valves = collect_valves(rclpy_context, 2.0)
-        shares.append((time.monotonic() - t0, float(np.mean(np.all(valves == PASSIVE, axis=1))) if len(valves)
-                       else 1.0, len(valves)))
+        shares.append(
+            (
+                time.monotonic() - t0,
+                float(np.mean(np.all(valves == PASSIVE, axis=1))) if len(valves) else 1.0,
+                len(valves),
+            )
+        )
     for name in ("plant", "controller", "road"):
         nodes[name].check()
-    print("\nrecorder dead: (s since kill, share of states at fail-safe, states) " +
-          ", ".join(f"({t:.0f}, {f:.0%}, {n})" for t, f, n in shares))
+    print(
+        "\nrecorder dead: (s since kill, share of states at fail-safe, states) "
+        + ", ".join(f"({t:.0f}, {f:.0%}, {n})" for t, f, n in shares)
+    )
     # A window with no state at all is no evidence either way (seen: ~4 s without delivery here around the
     # lease expiry, then states again); control must be on in every window that has states after it.
     late = [f for t, f, n in shares if t > LEASE_S + 4.0 and n > 0]
-    assert late and max(late) < CONTROL_GOES_ON_MAX_FAILSAFE, \
+    assert late and max(late) < CONTROL_GOES_ON_MAX_FAILSAFE, (
         "control stopped once DDS unmatched the dead recorder (the controller waits for min_subscribers)"
+    )

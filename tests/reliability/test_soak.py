@@ -58,12 +58,16 @@ def soak(tmp_path: Path, launch: Callable[..., Launcher], duration: float) -> No
     commands = int(ctrl[-1][3]["commands"])
     steps, misses = int(summary["steps"]), int(summary["deadline_misses"])
     states = counts["/sava/state"]
-    print(f"\nsoak {duration:g} s at 1 kHz: plant steps {steps}, deadline misses {misses} "
-          f"(rate {summary['deadline_miss_rate']:.4%}), latency p50 {summary['latency_p50_ms']} ms "
-          f"p99 {summary['latency_p99_ms']} ms, watchdog timeouts {summary['watchdog_timeouts']}")
-    print(f"  bag: /sava/state {states} (plant ticks between {steps - misses} and {steps}), "
-          f"/sava/valve_cmd {counts['/sava/valve_cmd']} (controller commands {commands}), "
-          f"/sava/road {counts.get('/sava/road', 0)}")
+    print(
+        f"\nsoak {duration:g} s at 1 kHz: plant steps {steps}, deadline misses {misses} "
+        f"(rate {summary['deadline_miss_rate']:.4%}), latency p50 {summary['latency_p50_ms']} ms "
+        f"p99 {summary['latency_p99_ms']} ms, watchdog timeouts {summary['watchdog_timeouts']}"
+    )
+    print(
+        f"  bag: /sava/state {states} (plant ticks between {steps - misses} and {steps}), "
+        f"/sava/valve_cmd {counts['/sava/valve_cmd']} (controller commands {commands}), "
+        f"/sava/road {counts.get('/sava/road', 0)}"
+    )
     received = sum(int(ctrl[-1][3][k]) for k in ("commands", "stale_skips", "rejected_states"))
     plant_got = int(summary["commands_accepted"]) + sum(v for k, v in summary.items() if k.startswith("rejected_"))
     print(f"  plant received {plant_got} commands of the controller's {commands}")
@@ -73,8 +77,10 @@ def soak(tmp_path: Path, launch: Callable[..., Launcher], duration: float) -> No
         slope, peak = rss.growth_mib_per_min(name, t_running + WARMUP_S, t_end)
         first, last = rss.samples[name][0][1], rss.samples[name][-1][1]
         growth[name] = peak
-        print(f"  RSS {name}: {first / 1024:.1f} -> {last / 1024:.1f} MiB; after warm-up: peak growth "
-              f"{peak:+.3f} MiB/min, slope {slope:+.3f} MiB/min")
+        print(
+            f"  RSS {name}: {first / 1024:.1f} -> {last / 1024:.1f} MiB; after warm-up: peak growth "
+            f"{peak:+.3f} MiB/min, slope {slope:+.3f} MiB/min"
+        )
 
     assert steps == round(duration * 1000)
     # One state per plant tick; a tick that catches up on missed periods takes several steps.

@@ -93,10 +93,12 @@ def in_ns(ns: str, spec: NodeSpec) -> NodeSpec:
 
 
 def test_cut_link_sends_the_valves_to_failsafe_and_restoring_it_resumes_control(
-        tmp_path: Path, hosts: Hosts, launch: Callable[..., Launcher]) -> None:
+    tmp_path: Path, hosts: Hosts, launch: Callable[..., Launcher]
+) -> None:
     bag = tmp_path / "bag"
-    plant_side = launch([in_ns(hosts.plant_ns, s) for s in
-                         (recorder_spec(bag), road_spec(RUN_S), plant_spec(RUN_S, subscribers=2))])
+    plant_side = launch(
+        [in_ns(hosts.plant_ns, s) for s in (recorder_spec(bag), road_spec(RUN_S), plant_spec(RUN_S, subscribers=2))]
+    )
     launch([in_ns(hosts.controller_ns, controller_spec(subscribers=2))])
     deadline = time.monotonic() + 60.0
     while not any("running" in ln for ln in plant_side.tail("plant")):
@@ -127,10 +129,12 @@ def test_cut_link_sends_the_valves_to_failsafe_and_restoring_it_resumes_control(
     first_failsafe = t[(t > t_last_rx) & at_failsafe][0]
     settled = (t > t_last_rx + COMMAND_TIMEOUT_S + FAILSAFE_SLACK_S) & (t < t_restore)
     resumed = t > t_back + RESUME_S
-    print(f"\ntwo hosts: link cut for {CUT_S:g} s; last command sent {1e3 * (t_last - t_cut):+.0f} ms and received "
-          f"{1e3 * (t_last_rx - t_cut):+.0f} ms after the cut; valves fail-safe "
-          f"{1e3 * (first_failsafe - t_last_rx):.0f} ms after the last command arrived "
-          f"(watchdog {1e3 * COMMAND_TIMEOUT_S:g} ms); commands back {t_back - t_restore:.2f} s after the link came up")
+    print(
+        f"\ntwo hosts: link cut for {CUT_S:g} s; last command sent {1e3 * (t_last - t_cut):+.0f} ms and received "
+        f"{1e3 * (t_last_rx - t_cut):+.0f} ms after the cut; valves fail-safe "
+        f"{1e3 * (first_failsafe - t_last_rx):.0f} ms after the last command arrived "
+        f"(watchdog {1e3 * COMMAND_TIMEOUT_S:g} ms); commands back {t_back - t_restore:.2f} s after the link came up"
+    )
     assert first_failsafe - t_last_rx <= COMMAND_TIMEOUT_S + FAILSAFE_SLACK_S
     assert np.all(at_failsafe[settled]), "the valves left the fail-safe opening while the link was down"
     assert t_back - t_restore < RESUME_S, "commands did not come back after the link was restored"

@@ -47,8 +47,14 @@ COMPUTE_NS = 90_000
 CommandEdit = Callable[[int, np.ndarray], np.ndarray]
 
 
-def run(model: str = "lumped", road: str = "swell", controller: str = "lyapunov", case: str = "both",
-        duration: float = 1.0, seed: int = 0) -> SimResult:
+def run(
+    model: str = "lumped",
+    road: str = "swell",
+    controller: str = "lyapunov",
+    case: str = "both",
+    duration: float = 1.0,
+    seed: int = 0,
+) -> SimResult:
     params = PlantParams.default(model)
     profile = make_road(road, speed_kmh=50.0, duration=duration, seed=seed)
     return simulate(params, profile, make_controller(controller, params, case), duration=duration)
@@ -63,10 +69,17 @@ def diagnostics(stamp_ns: int, name: str, values: dict[str, str]) -> DiagnosticA
     return msg
 
 
-def write_run_bag(path: Path, result: SimResult, *, edit: CommandEdit | None = None,
-                  skip_commands: frozenset[int] = frozenset(), wall_period_ns: int = WALL_PERIOD_NS,
-                  realtime: bool = False, plant_values: dict[str, str] | None = None,
-                  **writer_options: object) -> Path:
+def write_run_bag(
+    path: Path,
+    result: SimResult,
+    *,
+    edit: CommandEdit | None = None,
+    skip_commands: frozenset[int] = frozenset(),
+    wall_period_ns: int = WALL_PERIOD_NS,
+    realtime: bool = False,
+    plant_values: dict[str, str] | None = None,
+    **writer_options: object,
+) -> Path:
     """Record ``result`` as the graph would in lockstep (``realtime``: no /clock, every message stamped
     with its wall send time, commands with their state's); ``edit(k, areas)`` alters the k-th command;
     ``plant_values`` add to (or replace) the plant's final diagnostics values."""

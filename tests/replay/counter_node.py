@@ -25,8 +25,12 @@ class Counter(Node):
         super().__init__("replay_counter")
         self.heard: dict[str, list[list[int]]] = {t.name: [] for t in TOPICS}
         for topic in TOPICS:
-            self.create_subscription(message_class(topic.type), topic.name,
-                                     lambda msg, name=topic.name: self.on_msg(name, msg), qos_profile(topic.qos))
+            self.create_subscription(
+                message_class(topic.type),
+                topic.name,
+                lambda msg, name=topic.name: self.on_msg(name, msg),
+                qos_profile(topic.qos),
+            )
         print("READY", flush=True)
 
     def on_msg(self, name: str, msg: Any) -> None:

@@ -54,8 +54,7 @@ def test_one_bag(swell: tuple[dict[str, SimResult], dict[str, Path]], tmp_path: 
     assert "## Timing" in report and "no comparison for lumped swell: recorded case(s) 4" in report
 
 
-def test_four_bags_give_the_papers_tables(swell: tuple[dict[str, SimResult], dict[str, Path]],
-                                          tmp_path: Path) -> None:
+def test_four_bags_give_the_papers_tables(swell: tuple[dict[str, SimResult], dict[str, Path]], tmp_path: Path) -> None:
     sims, bags = swell
     out = tmp_path / "four"
     assert main(["analyze", *(str(bags[c]) for c in reversed(CASES)), "--out", str(out)]) == 0
@@ -73,14 +72,17 @@ def test_four_bags_give_the_papers_tables(swell: tuple[dict[str, SimResult], dic
     assert "### Table 2" in report and "### Table 3" in report and "Controller comparison" in report
 
 
-def test_cases_option_and_duplicates(swell: tuple[dict[str, SimResult], dict[str, Path]], tmp_path: Path,
-                                     capsys: pytest.CaptureFixture[str]) -> None:
+def test_cases_option_and_duplicates(
+    swell: tuple[dict[str, SimResult], dict[str, Path]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     _, bags = swell
     runs = [load_recorded_run(bags[c]) for c in CASES]
     a = analyze(runs, cases=[Case.PASSIVE, Case.SEAT, Case.SUSPENSION, Case.BOTH])
     assert a.reproduction is not None and sorted(a.reproduction.tables) == [2, 3]
-    assert main(["analyze", str(bags["seat"]), str(bags["both"]), "--cases", "4", "4",
-                 "--out", str(tmp_path / "dup")]) == 2
+    assert (
+        main(["analyze", str(bags["seat"]), str(bags["both"]), "--cases", "4", "4", "--out", str(tmp_path / "dup")])
+        == 2
+    )
     assert "give each bag its case with --cases" in capsys.readouterr().err
     assert main(["analyze", str(bags["seat"]), "--cases", "1", "2", "--out", str(tmp_path / "n")]) == 2
 

@@ -21,9 +21,13 @@ DURATION = 1.0
 @pytest.fixture(scope="module")
 def graph_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bag = tmp_path_factory.mktemp("graph") / "run"
-    cfg = GraphConfig(params=PlantParams(), plant=PlantRunConfig(duration=DURATION, min_state_subscribers=2),
-                      controller=ControllerRunConfig(), road=RoadRunConfig(duration=DURATION),
-                      recorder=RecorderRunConfig(path=str(bag)))
+    cfg = GraphConfig(
+        params=PlantParams(),
+        plant=PlantRunConfig(duration=DURATION, min_state_subscribers=2),
+        controller=ControllerRunConfig(),
+        road=RoadRunConfig(duration=DURATION),
+        recorder=RecorderRunConfig(path=str(bag)),
+    )
     run_graph(cfg, sink=lambda _line: None)
     return bag
 

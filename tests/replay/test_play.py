@@ -42,14 +42,24 @@ def domain_env() -> Iterator[dict[str, str]]:
 
 def play(bag: Path, env: dict[str, str], out: Path, *args: str) -> tuple[dict[str, list[list[int]]], str]:
     """Start a counter, play the bag to it, stop the counter; (what it heard, the player's stdout)."""
-    counter = subprocess.Popen([sys.executable, str(COUNTER), str(out)], env=env, stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    counter = subprocess.Popen(
+        [sys.executable, str(COUNTER), str(out)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
         assert counter.stdout is not None
         assert counter.stdout.readline().strip() == "READY"
-        player = subprocess.run([sys.executable, "-m", "sava_ros.cli.main", "bag", "play", str(bag),
-                                 "--wait-for-subscribers", "1", *args], env=env, capture_output=True, text=True,
-                                timeout=PROCESS_TIMEOUT_S)
+        player = subprocess.run(
+            [sys.executable, "-m", "sava_ros.cli.main", "bag", "play", str(bag), "--wait-for-subscribers", "1", *args],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=PROCESS_TIMEOUT_S,
+        )
         assert player.returncode == 0, player.stderr
         counter.send_signal(signal.SIGINT)
         counter.wait(timeout=PROCESS_TIMEOUT_S)
@@ -63,12 +73,18 @@ def play(bag: Path, env: dict[str, str], out: Path, *args: str) -> tuple[dict[st
 
 
 @pytest.mark.ros
-def test_play_every_message_at_half_the_recorded_time(played_bag: Path, domain_env: dict[str, str],
-                                                       tmp_path: Path) -> None:
+def test_play_every_message_at_half_the_recorded_time(
+    played_bag: Path, domain_env: dict[str, str], tmp_path: Path
+) -> None:
     heard, stdout = play(played_bag, domain_env, tmp_path / "heard.json", "--rate", "2")
     counts = {t: len(v) for t, v in heard.items()}
-    assert counts == {STATE.name: N_PERIODS, ROAD.name: N_PERIODS, VALVE_CMD.name: N_PERIODS,
-                      CLOCK.name: N_PERIODS, DIAGNOSTICS.name: 2}
+    assert counts == {
+        STATE.name: N_PERIODS,
+        ROAD.name: N_PERIODS,
+        VALVE_CMD.name: N_PERIODS,
+        CLOCK.name: N_PERIODS,
+        DIAGNOSTICS.name: 2,
+    }
     assert f"played {4 * N_PERIODS + 2} messages" in stdout
     states = np.array(heard[STATE.name])
     assert list(states[:, 1]) == [k * 1_000_000 for k in range(N_PERIODS)]  # in order, every stamp
@@ -81,8 +97,18 @@ def test_play_every_message_at_half_the_recorded_time(played_bag: Path, domain_e
 
 @pytest.mark.ros
 def test_topics_filter_start_offset_and_clock(played_bag: Path, domain_env: dict[str, str], tmp_path: Path) -> None:
-    heard, stdout = play(played_bag, domain_env, tmp_path / "heard.json", "--topics", STATE.name, CLOCK.name,
-                         "--clock", "100", "--start-offset", "0.3")
+    heard, stdout = play(
+        played_bag,
+        domain_env,
+        tmp_path / "heard.json",
+        "--topics",
+        STATE.name,
+        CLOCK.name,
+        "--clock",
+        "100",
+        "--start-offset",
+        "0.3",
+    )
     first = 300_000_000 // PERIOD_NS  # the state of period k is sent at k * 10 ms + 2 us of log time
     assert [s for _, s in heard[STATE.name]] == [k * 1_000_000 for k in range(first, N_PERIODS)]
     assert heard[ROAD.name] == [] and heard[VALVE_CMD.name] == [] and heard[DIAGNOSTICS.name] == []
@@ -111,8 +137,13 @@ def test_qos_from_the_recorded_profiles() -> None:
 
 @pytest.mark.ros
 def test_ctrl_c_stops_a_looping_playback(played_bag: Path, domain_env: dict[str, str]) -> None:
-    player = subprocess.Popen([sys.executable, "-m", "sava_ros.cli.main", "bag", "play", str(played_bag), "--loop",
-                               "--clock"], env=domain_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    player = subprocess.Popen(
+        [sys.executable, "-m", "sava_ros.cli.main", "bag", "play", str(played_bag), "--loop", "--clock"],
+        env=domain_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert player.stdout is not None
         assert player.stdout.readline().startswith("playing 4 topic(s)")  # the recorded /clock is replaced
@@ -132,8 +163,13 @@ def test_damaged_bag_plays_what_is_readable(tmp_path: Path, domain_env: dict[str
     mcap = bag / "cut_0.mcap"
     mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
     (bag / "metadata.yaml").unlink()
-    player = subprocess.run([sys.executable, "-m", "sava_ros.cli.main", "bag", "play", str(bag)], env=domain_env,
-                            capture_output=True, text=True, timeout=PROCESS_TIMEOUT_S)
+    player = subprocess.run(
+        [sys.executable, "-m", "sava_ros.cli.main", "bag", "play", str(bag)],
+        env=domain_env,
+        capture_output=True,
+        text=True,
+        timeout=PROCESS_TIMEOUT_S,
+    )
     assert player.returncode == 0, player.stderr
     played = int(player.stdout.split("played ")[1].split(" messages")[0])
     assert 0 < played < 4 * 1000

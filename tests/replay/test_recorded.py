@@ -107,9 +107,11 @@ def test_wrong_model_parameters_are_one_clear_error(tmp_path: Path) -> None:
 def test_a_run_on_a_stale_road_is_flagged(tmp_path: Path) -> None:
     sim = run(duration=0.2)
     with pytest.warns(RecordedRunWarning, match="stepped 37 periods on a stale road sample"):
-        rec = load_recorded_run(write_run_bag(tmp_path / "run", sim, realtime=True,
-                                              plant_values={"road_stale_steps": "37"}))
+        rec = load_recorded_run(
+            write_run_bag(tmp_path / "run", sim, realtime=True, plant_values={"road_stale_steps": "37"})
+        )
     assert any("stale road" in w for w in rec.warnings)
-    clean = load_recorded_run(write_run_bag(tmp_path / "ok", sim, realtime=True,
-                                            plant_values={"road_stale_steps": "0"}))
+    clean = load_recorded_run(
+        write_run_bag(tmp_path / "ok", sim, realtime=True, plant_values={"road_stale_steps": "0"})
+    )
     assert clean.warnings == ()

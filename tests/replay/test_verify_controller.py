@@ -30,8 +30,12 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             areas[1] = np.nextafter(areas[1], np.inf)
         return areas
 
-    return {"good": write_run_bag(d / "good", lyapunov), "altered": write_run_bag(d / "altered", lyapunov, edit=nudge),
-            "skyhook": write_run_bag(d / "skyhook", skyhook), "sim": d}
+    return {
+        "good": write_run_bag(d / "good", lyapunov),
+        "altered": write_run_bag(d / "altered", lyapunov, edit=nudge),
+        "skyhook": write_run_bag(d / "skyhook", skyhook),
+        "sim": d,
+    }
 
 
 def test_correct_bag_reproduces_every_command(bags: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:

@@ -44,9 +44,7 @@ def test_resampled_to_time_at_speed(tmp_path: Path) -> None:
     road = CsvRoad(path=str(_write(tmp_path, GOOD)), speed=2.0)
     # Knots at t = distance / speed, heights relative to the first point.
     t_knots = np.array([0.0, 0.5, 1.0, 2.0])
-    np.testing.assert_allclose(
-        road.displacement(t_knots), [0.0, 0.01, -0.01, -0.02], rtol=EXACT_REL, atol=1e-15
-    )
+    np.testing.assert_allclose(road.displacement(t_knots), [0.0, 0.01, -0.01, -0.02], rtol=EXACT_REL, atol=1e-15)
     assert float(road.displacement(0.25)) == pytest.approx(0.005, rel=EXACT_REL)
     # Velocity = slope * speed, constant on each segment.
     np.testing.assert_allclose(

@@ -143,8 +143,13 @@ class FailingReleaseNode(SlowReleaseNode):
 
 
 MODES = {
-    "params": ParamsNode, "talker": TalkerNode, "listener": ListenerNode, "failing": FailingNode,
-    "slow_release": SlowReleaseNode, "failing_release": FailingReleaseNode, "hung_teardown": HungTeardownNode,
+    "params": ParamsNode,
+    "talker": TalkerNode,
+    "listener": ListenerNode,
+    "failing": FailingNode,
+    "slow_release": SlowReleaseNode,
+    "failing_release": FailingReleaseNode,
+    "hung_teardown": HungTeardownNode,
     "hung_teardown_gil": functools.partial(HungTeardownNode, gil=True),
 }
 

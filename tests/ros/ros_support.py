@@ -30,7 +30,11 @@ def run_helper(mode: str, **kwargs: object) -> subprocess.CompletedProcess[str]:
     """Run a helper node that ends by itself; the timeout kills it if it does not."""
     return subprocess.run(
         helper_argv(mode, **kwargs),  # type: ignore[arg-type]
-        capture_output=True, text=True, timeout=PROCESS_TIMEOUT_S, env=dict(os.environ), check=False,
+        capture_output=True,
+        text=True,
+        timeout=PROCESS_TIMEOUT_S,
+        env=dict(os.environ),
+        check=False,
     )
 
 

@@ -48,18 +48,34 @@ def plant_specs(bag: Path, duration: float, state_subscribers: int) -> list[Node
     """Recorder, road and plant; the plant starts once ``state_subscribers`` (recorder, controller) are in."""
     return [
         NodeSpec("recorder", node_argv("sava_ros.nodes.recorder", params={"path": str(bag)})),
-        NodeSpec("road", node_argv("sava_ros.nodes.road", params={"mode": "realtime", "road": "white-noise",
-                                                                   "duration": duration, "min_subscribers": 2})),
-        NodeSpec("plant", node_argv("sava_ros.nodes.plant", params={
-            "mode": "realtime", "duration": duration, "command_timeout": TIMEOUT_S,
-            "min_state_subscribers": state_subscribers}), finishes=True),
+        NodeSpec(
+            "road",
+            node_argv(
+                "sava_ros.nodes.road",
+                params={"mode": "realtime", "road": "white-noise", "duration": duration, "min_subscribers": 2},
+            ),
+        ),
+        NodeSpec(
+            "plant",
+            node_argv(
+                "sava_ros.nodes.plant",
+                params={
+                    "mode": "realtime",
+                    "duration": duration,
+                    "command_timeout": TIMEOUT_S,
+                    "min_state_subscribers": state_subscribers,
+                },
+            ),
+            finishes=True,
+        ),
     ]
 
 
 def controller_spec() -> NodeSpec:
     # holds its commands until the plant and the recorder are matched, so the bag has all of them
-    return NodeSpec("controller", node_argv("sava_ros.nodes.controller", params={"mode": "realtime",
-                                                                               "min_subscribers": 2}))
+    return NodeSpec(
+        "controller", node_argv("sava_ros.nodes.controller", params={"mode": "realtime", "min_subscribers": 2})
+    )
 
 
 def wait_for_states(context: object, n: int, timeout: float = 60.0) -> None:
@@ -87,7 +103,8 @@ def wait_for_states(context: object, n: int, timeout: float = 60.0) -> None:
 
 
 def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
-        tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object) -> None:
+    tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object
+) -> None:
     bag = tmp_path / "bag"
     graph = launch(plant_specs(bag, 14.0, 2))
     ctrl = launch([controller_spec()])
@@ -113,8 +130,10 @@ def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
     at_failsafe = np.all(areas == passive, axis=1)
     first_failsafe = t[after & at_failsafe][0]
     time_to_failsafe = first_failsafe - t_last
-    print(f"time to fail-safe after the last command was sent: {1e3 * time_to_failsafe:.1f} ms "
-          f"(timeout {1e3 * TIMEOUT_S:g} ms)")
+    print(
+        f"time to fail-safe after the last command was sent: {1e3 * time_to_failsafe:.1f} ms "
+        f"(timeout {1e3 * TIMEOUT_S:g} ms)"
+    )
     assert 0.0 < time_to_failsafe <= TIMEOUT_S + FAILSAFE_SLACK_S
     settled = after & (t > t_last + TIMEOUT_S + FAILSAFE_SLACK_S)
     assert np.all(at_failsafe[settled])  # stays fail-safe while no controller runs
@@ -122,8 +141,9 @@ def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
     assert np.any(~at_failsafe[resumed]), "control did not resume with the new controller"
 
 
-def test_bad_commands_never_reach_the_valves(tmp_path: Path, launch: Callable[..., Launcher],
-                                             rclpy_context: object) -> None:
+def test_bad_commands_never_reach_the_valves(
+    tmp_path: Path, launch: Callable[..., Launcher], rclpy_context: object
+) -> None:
     import rclpy
     from sensor_msgs.msg import JointState
 

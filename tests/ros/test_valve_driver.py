@@ -37,12 +37,12 @@ def drive(context: object, *, command: np.ndarray, seconds: float, then_silent: 
 
     def on_state(m: JointState) -> None:  # by the driver's stamp (host time), not by when we got to it
         stamp = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
-        states.append((stamp, [m.position[m.name.index("valve_seat")],
-                               m.position[m.name.index("valve_suspension")]]))
+        states.append((stamp, [m.position[m.name.index("valve_seat")], m.position[m.name.index("valve_suspension")]]))
 
     node.create_subscription(JointState, STATE.name, on_state, qos_profile(STATE.qos))
-    node.create_subscription(DiagnosticArray, DIAGNOSTICS.name, lambda m: diags.append(m.status[0]),
-                             qos_profile(DIAGNOSTICS.qos))
+    node.create_subscription(
+        DiagnosticArray, DIAGNOSTICS.name, lambda m: diags.append(m.status[0]), qos_profile(DIAGNOSTICS.qos)
+    )
     pub = node.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
     exe = SingleThreadedExecutor(context=context)
     exe.add_node(node)
@@ -75,8 +75,17 @@ def check_failsafe(states: list, command: np.ndarray) -> None:
 
 
 def test_driver_with_the_sim_backend(launch: Callable[..., Launcher], rclpy_context: object) -> None:
-    launch([NodeSpec("driver", node_argv("sava_ros.nodes.valve_driver", params={
-        "backend": "sim", "rate_hz": 500.0, "command_timeout": TIMEOUT_S}))])
+    launch(
+        [
+            NodeSpec(
+                "driver",
+                node_argv(
+                    "sava_ros.nodes.valve_driver",
+                    params={"backend": "sim", "rate_hz": 500.0, "command_timeout": TIMEOUT_S},
+                ),
+            )
+        ]
+    )
     lim = hyd.area_limits(PlantParams())
     cmd = lim[:, 1]
     states, diags = drive(rclpy_context, command=cmd, seconds=1.5, then_silent=1.5)
@@ -84,16 +93,43 @@ def test_driver_with_the_sim_backend(launch: Callable[..., Launcher], rclpy_cont
     assert any(d.message.startswith("timeout") for d in diags)  # the watchdog said so
 
 
-def test_driver_with_the_serial_backend_and_the_fake_device(launch: Callable[..., Launcher],
-                                                            rclpy_context: object) -> None:
-    device = subprocess.Popen([sys.executable, "-m", "sava_ros.hardware.fake_device", "--pty", "--rate", "200",
-                               "--command-timeout-ms", "200"], stdout=subprocess.PIPE, text=True)
+def test_driver_with_the_serial_backend_and_the_fake_device(
+    launch: Callable[..., Launcher], rclpy_context: object
+) -> None:
+    device = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sava_ros.hardware.fake_device",
+            "--pty",
+            "--rate",
+            "200",
+            "--command-timeout-ms",
+            "200",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert device.stdout is not None
         port = device.stdout.readline().strip()
         assert port.startswith("/dev/")
-        launch([NodeSpec("driver", node_argv("sava_ros.nodes.valve_driver", params={
-            "backend": "serial", "serial.port": port, "rate_hz": 200.0, "command_timeout": TIMEOUT_S}))])
+        launch(
+            [
+                NodeSpec(
+                    "driver",
+                    node_argv(
+                        "sava_ros.nodes.valve_driver",
+                        params={
+                            "backend": "serial",
+                            "serial.port": port,
+                            "rate_hz": 200.0,
+                            "command_timeout": TIMEOUT_S,
+                        },
+                    ),
+                )
+            ]
+        )
         lim = hyd.area_limits(PlantParams())
         cmd = np.array([lim[0, 0], lim[1, 1]])
         states, diags = drive(rclpy_context, command=cmd, seconds=1.5, then_silent=1.5)

@@ -25,10 +25,17 @@ def test_valid_command_passes_and_is_clamped() -> None:
     assert s.state is GuardState.OK and s.accepted == 1 and s.clamped == 1
 
 
-@pytest.mark.parametrize(("cmd", "reason"), [
-    ([np.nan, 1e-6], "non-finite"), ([np.inf, 1e-6], "non-finite"), ([-np.inf, 1e-6], "non-finite"),
-    ([1e-6], "wrong length"), ([1e-6] * 3, "wrong length"), ([], "wrong length"),
-])
+@pytest.mark.parametrize(
+    ("cmd", "reason"),
+    [
+        ([np.nan, 1e-6], "non-finite"),
+        ([np.inf, 1e-6], "non-finite"),
+        ([-np.inf, 1e-6], "non-finite"),
+        ([1e-6], "wrong length"),
+        ([1e-6] * 3, "wrong length"),
+        ([], "wrong length"),
+    ],
+)
 def test_bad_commands_never_reach_the_valves(cmd: list[float], reason: str) -> None:
     g = CommandGuard(P, command_timeout=0.005)
     g.submit([6e-6, 9e-6], 0.0)

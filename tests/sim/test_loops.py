@@ -61,8 +61,11 @@ def test_realtime_watchdog_drives_the_valves_to_failsafe() -> None:
 
 def test_controller_stops_commanding_on_a_stale_state() -> None:
     p = PlantParams()
-    c = ControllerLoop(make_controller("lyapunov", p), PlantLoop(p, mode="realtime", duration=1,
-                                                               command_timeout=0.01).layout, max_state_age=0.005)
+    c = ControllerLoop(
+        make_controller("lyapunov", p),
+        PlantLoop(p, mode="realtime", duration=1, command_timeout=0.01).layout,
+        max_state_age=0.005,
+    )
     assert c.command(0.0) is None
     c.offer_state(np.zeros(10), 0)
     assert c.command(0.004) is not None
@@ -97,8 +100,11 @@ def test_realtime_tick_counts_each_missed_period_once() -> None:
 
 def test_controller_refuses_a_state_with_nan() -> None:
     p = PlantParams()
-    c = ControllerLoop(make_controller("lyapunov", p), PlantLoop(p, mode="lockstep", duration=1,
-                                                               command_timeout=0.01).layout, max_state_age=1.0)
+    c = ControllerLoop(
+        make_controller("lyapunov", p),
+        PlantLoop(p, mode="lockstep", duration=1, command_timeout=0.01).layout,
+        max_state_age=1.0,
+    )
     x = np.zeros(10)
     x[1] = np.nan  # a rig without a sprung-mass position sensor
     c.offer_state(x, 0)
@@ -111,8 +117,11 @@ def test_controller_refuses_a_state_with_nan() -> None:
 def test_a_state_that_waited_in_a_queue_is_stale() -> None:
     """Staleness is judged by the state's stamp: a backlog of old states is not commanded on."""
     p = PlantParams()
-    c = ControllerLoop(make_controller("lyapunov", p), PlantLoop(p, mode="realtime", duration=1,
-                                                               command_timeout=0.01).layout, max_state_age=0.005)
+    c = ControllerLoop(
+        make_controller("lyapunov", p),
+        PlantLoop(p, mode="realtime", duration=1, command_timeout=0.01).layout,
+        max_state_age=0.005,
+    )
     c.offer_state(np.zeros(10), ns_from_s(100.0))
     assert c.command(100.1) is None and c.stale_skips == 1  # received now, stamped 100 ms ago
     c.offer_state(np.zeros(10), ns_from_s(100.098))
@@ -128,8 +137,10 @@ def test_realtime_road_watchdog_counts_and_reports_steps_on_a_stale_road() -> No
     assert loop.road_age(10.05) == pytest.approx(0.05) and loop.counters.road_stale_steps == 0
     loop.step(now_s=10.2)  # 0.2 s and still no road sample
     assert loop.counters.road_stale_steps == 1
-    assert loop.report(10.2, 1.0, started=True)[:2] == ("warn", "road stale (no road sample yet): stepping on the "
-                                                                "last road sample")
+    assert loop.report(10.2, 1.0, started=True)[:2] == (
+        "warn",
+        "road stale (no road sample yet): stepping on the last road sample",
+    )
     loop.offer_road(0, (0.01, 0.2), now_s=10.3)
     loop.step(now_s=10.3 + dt)
     assert loop.road_sample() == (0.01, 0.2) and loop.counters.road_stale_steps == 1

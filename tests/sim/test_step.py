@@ -64,15 +64,26 @@ def energy_terms(r: SimResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     p = r.params
     v, s = p.vehicle, p.seat
     a1, a2 = (hyd.alpha(sv, p.fluid) for sv in p.savas)
-    E = (0.5 * v.m_s * r["v_s"] ** 2 + 0.5 * v.m_u * r["v_u"] ** 2 + 0.5 * s.k_a * r["stroke1"] ** 2
-         + 0.5 * v.k_s * r["stroke2"] ** 2 + 0.5 * v.k_u * (r["x_u"] - r["x_d"]) ** 2
-         + r["dP1"] ** 2 / (2 * a1) + r["dP2"] ** 2 / (2 * a2))
+    E = (
+        0.5 * v.m_s * r["v_s"] ** 2
+        + 0.5 * v.m_u * r["v_u"] ** 2
+        + 0.5 * s.k_a * r["stroke1"] ** 2
+        + 0.5 * v.k_s * r["stroke2"] ** 2
+        + 0.5 * v.k_u * (r["x_u"] - r["x_d"]) ** 2
+        + r["dP1"] ** 2 / (2 * a1)
+        + r["dP2"] ** 2 / (2 * a2)
+    )
     diss = s.c_a * r["vrel1"] ** 2 + r["dP1"] * r["Q1"] + r["dP2"] * r["Q2"]
     if p.model.value == "iso":
         h = p.human
         va = r["v_a"]
-        E = E + 0.5 * h.m_h * r["v_h"] ** 2 + 0.5 * h.m_b * r["v_b"] ** 2 \
-            + 0.5 * h.k_h * (r["x_h"] - r["x_a"]) ** 2 + 0.5 * h.k_b * (r["x_b"] - r["x_a"]) ** 2
+        E = (
+            E
+            + 0.5 * h.m_h * r["v_h"] ** 2
+            + 0.5 * h.m_b * r["v_b"] ** 2
+            + 0.5 * h.k_h * (r["x_h"] - r["x_a"]) ** 2
+            + 0.5 * h.k_b * (r["x_b"] - r["x_a"]) ** 2
+        )
         diss = diss + h.c_h * (r["v_h"] - va) ** 2 + h.c_b * (r["v_b"] - va) ** 2
     else:
         E = E + 0.5 * s.m_a * r["v_a"] ** 2
@@ -126,8 +137,9 @@ class Held:
         pass
 
 
-def free_decay_ratios(p: PlantParams, velocities: dict[str, float], stroke: str, mass: float,
-                      stiffness: float) -> np.ndarray:
+def free_decay_ratios(
+    p: PlantParams, velocities: dict[str, float], stroke: str, mass: float, stiffness: float
+) -> np.ndarray:
     """Equivalent damping ratio of each half cycle of a free vibration, scaled to the velocity amplitude
     V0 of the linearisation (a quadratic damper's equivalent ratio is proportional to amplitude).
 
@@ -160,8 +172,9 @@ DECAY_REL = 0.10
 def test_valve_held_seat_sava_is_the_22_percent_design() -> None:
     """Occupant on the cushion over a rigid base (huge car), no cushion damper: the SAVA alone, ~22 %."""
     base = PlantParams()
-    p = base.replace(seat=dataclasses.replace(SeatParams(), c_a=0.0),
-                     vehicle=dataclasses.replace(VehicleParams(), m_s=1e9, m_u=1e9))
+    p = base.replace(
+        seat=dataclasses.replace(SeatParams(), c_a=0.0), vehicle=dataclasses.replace(VehicleParams(), m_s=1e9, m_u=1e9)
+    )
     V0 = base.integration.linearisation_velocity
     zeta = free_decay_ratios(p, {"v_a": 2 * V0}, "stroke1", base.seat.m_a, base.seat.k_a)
     assert len(zeta) == 3
@@ -171,11 +184,14 @@ def test_valve_held_seat_sava_is_the_22_percent_design() -> None:
 def test_valve_held_suspension_sava_is_the_22_percent_design() -> None:
     """Sprung mass alone on k_s over a fixed axle (huge unsprung mass, a 50 g occupant)."""
     base = PlantParams()
-    p = with_integration(base.replace(seat=dataclasses.replace(SeatParams(), m_a=0.05),
-                                      vehicle=dataclasses.replace(VehicleParams(), m_u=1e9)), substeps=100)
+    p = with_integration(
+        base.replace(
+            seat=dataclasses.replace(SeatParams(), m_a=0.05), vehicle=dataclasses.replace(VehicleParams(), m_u=1e9)
+        ),
+        substeps=100,
+    )
     V0 = base.integration.linearisation_velocity
-    zeta = free_decay_ratios(p, {"v_s": 2 * V0, "v_a": 2 * V0}, "stroke2", base.vehicle.m_s + 0.05,
-                             base.vehicle.k_s)
+    zeta = free_decay_ratios(p, {"v_s": 2 * V0, "v_a": 2 * V0}, "stroke2", base.vehicle.m_s + 0.05, base.vehicle.k_s)
     assert len(zeta) == 3
     np.testing.assert_allclose(zeta, 0.22, rtol=DECAY_REL)
 
@@ -250,8 +266,10 @@ def test_end_stops_limit_the_stroke() -> None:
     road = make_road("swell", duration=2.0, height=0.12)
     free = simulate(p, road, duration=2.0)
     assert max(free.stroke_usage()) > 1.0
-    stops = p.replace(sava_seat=dataclasses.replace(p.sava_seat, end_stop_stiffness=2e6),
-                      sava_suspension=dataclasses.replace(p.sava_suspension, end_stop_stiffness=2e6))
+    stops = p.replace(
+        sava_seat=dataclasses.replace(p.sava_seat, end_stop_stiffness=2e6),
+        sava_suspension=dataclasses.replace(p.sava_suspension, end_stop_stiffness=2e6),
+    )
     held = simulate(stops, road, duration=2.0)
     assert max(held.stroke_usage()) < max(free.stroke_usage())
     assert max(held.stroke_usage()) < 1.15

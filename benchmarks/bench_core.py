@@ -25,11 +25,11 @@ from scipy.integrate import solve_ivp
 from sava_ros.control.base import FixedValves
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
+from sava_ros.plant import kernels as K
+from sava_ros.plant.step import initial_state, pack
 from sava_ros.road import make_road
-from sava_ros.sim import kernels as K
 from sava_ros.sim.result import SimResult
 from sava_ros.sim.simulate import simulate
-from sava_ros.sim.step import initial_state, pack
 
 DURATION = 10.0
 #: solve_ivp is timed on the first IVP_HORIZON seconds only (it is far slower); ratios are per simulated second.

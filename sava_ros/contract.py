@@ -24,34 +24,26 @@ from __future__ import annotations
 import dataclasses
 import signal
 from dataclasses import dataclass
-from typing import Literal
+from enum import StrEnum
 
 import numpy as np
 
-from sava_ros.models.layout import StateLayout, layout_for
+from sava_ros.bag.qos import QosSpec as QosSpec
+from sava_ros.models.layout import ACTUATORS, VALVES, StateLayout, layout_for
 from sava_ros.models.params import PlantParams
-
-NS_PER_S = 1_000_000_000
-
-
-def ns_from_s(t: float) -> int:
-    """Float seconds -> integer nanoseconds, rounded to the nearest ns (not truncated)."""
-    return round(t * NS_PER_S)
+from sava_ros.plant.step import body_kinematics
+from sava_ros.timebase import NS_PER_S as NS_PER_S  # re-exported: the contract is where nodes look
+from sava_ros.timebase import ns_from_s as ns_from_s
+from sava_ros.timebase import ns_from_stamp as ns_from_stamp
+from sava_ros.timebase import s_from_ns as s_from_ns
 
 
-def s_from_ns(ns: int) -> float:
-    """Integer nanoseconds -> float seconds."""
-    return ns / NS_PER_S
+class Mode(StrEnum):
+    """How the graph keeps time: ``lockstep`` (sim time carried by the stamps; every period waits for its
+    messages, so a run equals the offline simulation bit for bit) or ``realtime`` (wall clock, for HIL)."""
 
-
-@dataclass(frozen=True)
-class QosSpec:
-    """A QoS profile in the words rosbag2 uses for ``offered_qos_profiles``."""
-
-    reliability: Literal["reliable", "best_effort"] = "reliable"
-    durability: Literal["volatile", "transient_local"] = "volatile"
-    history: Literal["keep_last", "keep_all"] = "keep_last"
-    depth: int = 10
+    LOCKSTEP = "lockstep"
+    REALTIME = "realtime"
 
 
 @dataclass(frozen=True)
@@ -150,8 +142,9 @@ STACK_DUMP_SIGNAL = signal.SIGUSR1
 
 # --- /sava/state, /sava/road and /sava/valve_cmd entry layouts (pure: arrays in, arrays out) -------------
 
-VALVE_ENTRIES: tuple[str, str] = ("valve_seat", "valve_suspension")
-ACTUATOR_ENTRIES: tuple[str, str] = ("sava_seat", "sava_suspension")
+#: The message entries of the valves and actuators are the layout's names (defined once, in models.layout).
+VALVE_ENTRIES: tuple[str, str] = VALVES
+ACTUATOR_ENTRIES: tuple[str, str] = ACTUATORS
 
 
 @dataclass(frozen=True)
@@ -172,8 +165,6 @@ def state_names(layout: StateLayout) -> tuple[str, ...]:
 
 def pack_state(params: PlantParams, x: np.ndarray, road: tuple[float, float], stamp_ns: int) -> JointArrays:
     """The /sava/state arrays of state ``x`` with road sample (x_d, x'_d) (needed for the accelerations)."""
-    from sava_ros.sim.step import body_kinematics  # the kernels' own force functions (import: no cycle)
-
     lay = layout_for(params.model)
     pos_b, vel_b, acc_b = body_kinematics(params, x, road[0])
     s1, s2 = (

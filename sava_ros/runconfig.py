@@ -8,9 +8,9 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
+from sava_ros.contract import Mode
 from sava_ros.errors import ParameterError
 from sava_ros.models.params import Validated, param_field
-from sava_ros.sim.loops import Mode
 
 _MODE_META = {
     "unit": "-",

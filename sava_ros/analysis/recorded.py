@@ -26,7 +26,7 @@ import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -36,12 +36,14 @@ from sava_ros.bag.reader import problems_error
 from sava_ros.contract import (
     CLOCK,
     DIAGNOSTICS,
-    NS_PER_S,
     ROAD,
     RUN_INFO_KEY,
     STATE,
     VALVE_CMD,
     JointArrays,
+    Mode,
+    ns_from_s,
+    ns_from_stamp,
     s_from_ns,
     unpack_command,
     unpack_road,
@@ -62,8 +64,6 @@ MISSING_PERIOD_FACTOR = 1.5
 WALL_CLOCK_STAMP_S = 60.0
 #: Entry names only the ISO (TEST 2) state carries.
 ISO_BODIES = ("human_upper", "human_lower")
-
-Mode = Literal["lockstep", "realtime"]
 
 
 class RecordedRunError(SavaError, ValueError):
@@ -200,7 +200,7 @@ def joint_arrays_of(msg: Any) -> JointArrays:
         np.asarray(msg.position, dtype=np.float64),
         np.asarray(msg.velocity, dtype=np.float64),
         np.asarray(msg.effort, dtype=np.float64),
-        int(stamp.sec) * NS_PER_S + int(stamp.nanosec),
+        ns_from_stamp(stamp.sec, stamp.nanosec),
     )
 
 
@@ -278,7 +278,7 @@ def _take_diagnostics(out: _Stream, msg: Any) -> None:
             status.name,
             int.from_bytes(level, "little") if isinstance(level, bytes) else int(level),
             status.message,
-            int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec),
+            ns_from_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec),
             {kv.key: kv.value for kv in status.values},
         )
 
@@ -386,16 +386,16 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     period = float(np.median(steps)) if steps.size else float("nan")
     missing = int(np.sum(np.round(steps[steps > MISSING_PERIOD_FACTOR * period] / period) - 1)) if steps.size else 0
     lockstep = len(stream.log_times.get(CLOCK.name, ())) > 0
-    wall_stamps = abs(float(np.median(state_log - stamps))) < WALL_CLOCK_STAMP_S * NS_PER_S
+    wall_stamps = abs(float(np.median(state_log - stamps))) < ns_from_s(WALL_CLOCK_STAMP_S)
     latency = {"log": Percentiles.of_ns(np.array(lat_log)), "publish": Percentiles.of_ns(np.array(lat_pub))}
     if wall_stamps:
         latency["stamp"] = Percentiles.of_ns(np.array(lat_stamp))
     timing = RunTiming(
-        mode="lockstep" if lockstep else "realtime",
+        mode=Mode.LOCKSTEP if lockstep else Mode.REALTIME,
         counts={t: len(v) for t, v in stream.log_times.items()},
         topics={t: _topic_timing(t, v) for t, v in stream.log_times.items()},
         latency=latency,
-        period_s=period * 1e-9,
+        period_s=s_from_ns(period),
         missing_periods=missing,
         unanswered_states=int(np.count_nonzero(~answered)),
         repeated_answers=repeated,

@@ -22,6 +22,7 @@ from sava_ros.analysis.paper import TABLES_BY_NUMBER, Road
 from sava_ros.analysis.recorded import Percentiles
 from sava_ros.analysis.replay import Analysis, RunMetrics
 from sava_ros.analysis.report import FIGURES, results_json
+from sava_ros.contract import STATE
 from sava_ros.errors import SavaError
 from sava_ros.models.layout import ModelKind
 
@@ -106,7 +107,7 @@ def timing_table(a: Analysis) -> str:
     rows = []
     for m in a.runs:
         tm = m.run.timing
-        state = tm.topics.get("/sava/state")
+        state = tm.topics.get(STATE.name)
         stamp = tm.latency.get("stamp")
         rows.append(
             [

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sava_ros.contract import NS_PER_S
+from sava_ros.timebase import NS_PER_S
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from sava_ros.bag.reader import BagMessage, open_bag
-from sava_ros.contract import NS_PER_S, s_from_ns
+from sava_ros.timebase import ns_from_stamp, s_from_ns
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 _JOINT_FIELDS = ("position", "velocity", "effort")
@@ -30,7 +30,7 @@ _TIME_COLUMNS = ["t", "log_time_ns", "publish_time_ns"]
 
 
 def _stamp_ns(stamp: Any) -> int:
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+    return ns_from_stamp(stamp.sec, stamp.nanosec)
 
 
 def message_time(msg: Any, message: BagMessage) -> float:

@@ -14,8 +14,8 @@ from pathlib import Path
 
 from sava_ros.bag.metadata import STORAGE_ID
 from sava_ros.bag.reader import BagProblem, TopicInfo, file_overview, open_bag, problems_error
-from sava_ros.contract import NS_PER_S
 from sava_ros.errors import BagError
+from sava_ros.timebase import NS_PER_S
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 
 from sava_ros.bag.errors import BagCorruptError, BagNotFoundError
-from sava_ros.contract import QosSpec
+from sava_ros.bag.qos import QosSpec
 
 METADATA_FILE = "metadata.yaml"
 ROOT_KEY = "rosbag2_bagfile_information"

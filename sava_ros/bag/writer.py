@@ -37,8 +37,9 @@ from sava_ros.bag.metadata import (
     write_metadata_file,
 )
 from sava_ros.bag.msgdefs import MsgSchema, load_schema
-from sava_ros.contract import NS_PER_S, QosSpec
+from sava_ros.bag.qos import QosSpec
 from sava_ros.errors import BagError, ParameterError
+from sava_ros.timebase import NS_PER_S
 
 Compression = Literal["zstd", "lz4", "none"]
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}

@@ -8,13 +8,13 @@ import sys
 from pathlib import Path
 
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
+from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
 from sava_ros.graph.runner import GraphConfig, run_graph
 from sava_ros.models.params import to_dict
 from sava_ros.road import make_road
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
-from sava_ros.sim.loops import Mode
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 
 from sava_ros.control.lyapunov import DEFAULT_GAINS_FILE
-from sava_ros.control.tuning import TuneSettings, tune
 from sava_ros.errors import SavaError
+from sava_ros.studies.tuning import TuneSettings, tune
 
 
 def register(sub: argparse._SubParsersAction) -> None:

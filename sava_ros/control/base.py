@@ -12,7 +12,7 @@ from sava_ros.errors import ControlError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, layout_for
 from sava_ros.models.params import PlantParams
-from sava_ros.sim.step import body_velocities, pack
+from sava_ros.plant.step import body_velocities, pack
 
 
 class Case(StrEnum):

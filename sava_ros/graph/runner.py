@@ -21,12 +21,12 @@ from typing import Any
 
 import yaml
 
+from sava_ros.contract import Mode
 from sava_ros.errors import GraphError
 from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
 from sava_ros.models.params import PlantParams, to_dict
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
-from sava_ros.sim.loops import Mode
 
 #: Node names as the nodes name themselves (the params-file sections).
 NODE_NAMES = {"plant": "sava_plant", "controller": "sava_controller", "road": "sava_road", "recorder": "sava_recorder"}

@@ -17,11 +17,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from sava_ros.contract import JointArrays, s_from_ns
-from sava_ros.hardware.backend import Fault, FaultCode, ValveBackend, state_from_sample
+from sava_ros.hardware.base import Fault, FaultCode, ValveBackend, state_from_sample
 from sava_ros.models.layout import layout_for
 from sava_ros.models.params import PlantParams
-from sava_ros.safety import CommandGuard, GuardState
-from sava_ros.sim.loops import LatencyStats
+from sava_ros.realtime.stats import LatencyStats
+from sava_ros.safety import CommandGuard
 
 #: Faults after which the rig's state cannot be trusted until they clear (diagnostics level "error").
 SEVERE_FAULTS = frozenset({FaultCode.IO, FaultCode.SILENCE, FaultCode.VERSION})
@@ -88,18 +88,11 @@ class DriverLoop:
     def report(self, now_s: float) -> tuple[str, str, dict[str, object]]:
         """(level, message, values) for /diagnostics; the faults since the previous report set the level."""
         g = self.guard.status(now_s)
-        lat = self.latency.percentiles()
         values: dict[str, object] = {
             "samples": self.samples,
             "writes": self.writes,
-            "guard_state": g.state.value,
-            "commands_accepted": g.accepted,
-            "commands_clamped": g.clamped,
-            "watchdog_timeouts": g.timeouts,
-            "latency_p50_ms": round(1e3 * lat["p50"], 4),
-            "latency_p99_ms": round(1e3 * lat["p99"], 4),
-            "latency_max_ms": round(1e3 * lat["max"], 4),
-            **{f"rejected_{reason}": n for reason, n in sorted(g.rejected.items())},
+            **g.diagnostics(),
+            **self.latency.diagnostics_ms(),
             **{f"faults_{code}": n for code, n in sorted(self.fault_counts.items())},
             **{f"backend_{k}": v for k, v in self.backend.diagnostics().items()},
         }
@@ -107,10 +100,11 @@ class DriverLoop:
         severe = [f for f in new if f.code in SEVERE_FAULTS]
         if severe:
             return "error", f"{severe[-1].code.value}: {severe[-1].message}", values
-        if g.state in (GuardState.TIMEOUT, GuardState.ESTOP):
-            return "error", f"{g.state.value}: valves at the fail-safe opening", values
+        problem = g.problem()
+        if problem is not None and problem[0] == "error":
+            return (*problem, values)
         if new:
             return "warn", f"{new[-1].code.value}: {new[-1].message}", values
-        if g.state is GuardState.WAITING:
-            return "warn", "no valid command yet: valves at the fail-safe opening", values
+        if problem is not None:
+            return (*problem, values)
         return "ok", "running", values

@@ -33,7 +33,7 @@ import numpy as np
 
 from sava_ros.errors import ParameterError, SavaError
 from sava_ros.hardware import protocol as P
-from sava_ros.hardware.backend import CHANNELS
+from sava_ros.hardware.base import CHANNELS
 from sava_ros.hardware.errors import ProtocolError
 from sava_ros.hardware.sim_backend import SimBackend
 from sava_ros.models import sava as hyd

@@ -13,7 +13,7 @@ from enum import StrEnum
 from typing import Any
 
 from sava_ros.errors import ParameterError
-from sava_ros.hardware.backend import CHANNELS
+from sava_ros.hardware.base import CHANNELS
 from sava_ros.models.params import Validated, param_field
 
 

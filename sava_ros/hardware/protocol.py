@@ -29,7 +29,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from sava_ros.hardware.backend import CHANNELS
+from sava_ros.hardware.base import CHANNELS
 from sava_ros.hardware.errors import ProtocolError
 
 PROTOCOL_MAJOR = 1

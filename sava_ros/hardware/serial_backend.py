@@ -2,7 +2,7 @@
 
 ``open()`` opens the port and handshakes (HELLO_REQ -> HELLO, versions checked); a background thread
 then parses every incoming byte, queues the samples and turns whatever goes wrong into a
-:class:`~sava_ros.hardware.backend.Fault`: corrupt frames, sequence gaps, a device reset (unsolicited
+:class:`~sava_ros.hardware.base.Fault`: corrupt frames, sequence gaps, a device reset (unsolicited
 HELLO, new boot id, clock running backwards; the backend re-handshakes and carries on), silence (no
 frame for ``silence_timeout``: a fault, ``read_sample`` returns None, and HELLO_REQ is repeated until the
 device answers). Bad bytes never raise; only a failed port or an unusable device does, as a
@@ -22,7 +22,7 @@ import serial
 from sava_ros.contract import VALVE_ENTRIES
 from sava_ros.errors import CommandRejectedError
 from sava_ros.hardware import protocol as P
-from sava_ros.hardware.backend import CHANNELS, BackendBase, Fault, FaultCode, Sample
+from sava_ros.hardware.base import CHANNELS, BackendBase, Fault, FaultCode, Sample
 from sava_ros.hardware.errors import (
     DeviceResetError,
     DeviceTimeoutError,

@@ -1,6 +1,6 @@
 """The core's plant behind the backend interface: a rig simulator for bench-less testing.
 
-``SimBackend`` owns a :class:`~sava_ros.sim.step.Plant` and a road and advances the plant by one control
+``SimBackend`` owns a :class:`~sava_ros.plant.step.Plant` and a road and advances the plant by one control
 period on every :meth:`write_areas` (lockstep with the driver: deterministic, never late). Its samples
 hold only what a rig measures (strokes, stroke rates, dP, accelerations of seat/sprung/unsprung and,
 optionally, valve area feedback), optionally with seeded Gaussian sensor noise, so a driver and a
@@ -17,20 +17,20 @@ import numpy as np
 
 from sava_ros.contract import ACTUATOR_ENTRIES, VALVE_ENTRIES, ns_from_s, pack_state
 from sava_ros.errors import ParameterError
-from sava_ros.hardware.backend import ACCEL_BODIES, CHANNELS, BackendBase, Fault, Sample
+from sava_ros.hardware.base import ACCEL_BODIES, CHANNELS, BackendBase, Fault, Sample
 from sava_ros.hardware.errors import HardwareError
 from sava_ros.hardware.options import SimOptions
 from sava_ros.models.params import PlantParams
+from sava_ros.plant.step import Plant
 from sava_ros.road import make_road
 from sava_ros.road.base import RoadProfile
-from sava_ros.sim.step import Plant
 
 
 class SimBackend(BackendBase):
     """A simulated rig: ``write_areas`` steps the plant one control period, ``read_sample`` returns it.
 
     ``road`` is a :func:`~sava_ros.road.make_road` spec (or a built profile); ``noise`` maps channel names
-    (:data:`~sava_ros.hardware.backend.CHANNELS`) to the standard deviation of white sensor noise in the
+    (:data:`~sava_ros.hardware.base.CHANNELS`) to the standard deviation of white sensor noise in the
     channel's unit; ``valve_feedback=False`` models valves without position feedback (NaN areas).
     Defaults are those of :class:`~sava_ros.hardware.options.SimOptions`.
     """

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 
-from sava_ros.contract import DIAGNOSTICS, STATE, VALVE_CMD, input_qos, pack_command, s_from_ns, unpack_state
+from sava_ros.contract import DIAGNOSTICS, STATE, VALVE_CMD, Mode, input_qos, pack_command, s_from_ns, unpack_state
 from sava_ros.control import make_controller
 from sava_ros.control.lyapunov import LyapunovGains
 from sava_ros.errors import ControlError
@@ -26,7 +26,7 @@ from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics, from_msg, to_msg
 from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters
 from sava_ros.runconfig import ControllerRunConfig
-from sava_ros.sim.loops import ControllerLoop, Mode
+from sava_ros.sim.loops import ControllerLoop
 
 
 class ControllerNode(Node):

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from sava_ros.contract import DIAGNOSTICS, ESTOP, ROAD, STATE, VALVE_CMD, input_qos, s_from_ns, unpack_road
+from sava_ros.contract import DIAGNOSTICS, ESTOP, ROAD, STATE, VALVE_CMD, Mode, input_qos, s_from_ns, unpack_road
 from sava_ros.errors import GraphError
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics, from_msg, to_msg
@@ -30,7 +30,7 @@ from sava_ros.nodes.runtime import (
     read_dataclass_parameters,
 )
 from sava_ros.runconfig import PlantRunConfig
-from sava_ros.sim.loops import Mode, PlantLoop
+from sava_ros.sim.loops import PlantLoop
 
 #: Lockstep: how long the plant waits for a period's road sample before it repeats the /clock tick.
 CLOCK_RESEND_S = 0.1

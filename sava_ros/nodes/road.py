@@ -15,12 +15,11 @@ from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from sava_ros.contract import CLOCK, ROAD, ns_from_s, pack_road, s_from_ns
+from sava_ros.contract import CLOCK, ROAD, Mode, ns_from_s, pack_road, s_from_ns
 from sava_ros.nodes.messages import to_msg
 from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters, stamp_ns
 from sava_ros.road import make_road
 from sava_ros.runconfig import RoadRunConfig
-from sava_ros.sim.loops import Mode
 
 #: Lockstep: periods published ahead of the clock (well inside the topic's queue depth).
 LOOKAHEAD = 50

@@ -19,10 +19,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
 from sava_ros.contract import DIAGNOSTICS, ESTOP, STATE, VALVE_CMD, s_from_ns
-from sava_ros.hardware.backend import make_backend
 from sava_ros.hardware.driver import DriverLoop
 from sava_ros.hardware.errors import HardwareError
 from sava_ros.hardware.options import SerialOptions, SimOptions
+from sava_ros.hardware.registry import make_backend
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics, from_msg, to_msg
 from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters

@@ -1,7 +1,7 @@
 """Every valve command passes here before it reaches a valve (simulated or real).
 
 - A non-finite or wrong-length command is rejected and counted by reason; a valid one is clamped to
-  [A_vmin, A_vmax] (:func:`sava_ros.sim.step.validate_command`, the single implementation).
+  [A_vmin, A_vmax] (:func:`sava_ros.plant.step.validate_command`, the single implementation).
 - Watchdog: when no valid command has arrived for ``command_timeout`` seconds the valves go to the
   fail-safe opening (default: the passive opening, which is the tuned passive design), and return to the
   commanded areas as soon as valid commands come back. Unlike a forward-command controller, a command is
@@ -24,7 +24,7 @@ from sava_ros.contract import VALVE_ENTRIES, JointArrays, unpack_command
 from sava_ros.errors import CommandRejectedError, ParameterError
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
-from sava_ros.sim.step import validate_command
+from sava_ros.plant.step import validate_command
 
 
 class GuardState(StrEnum):
@@ -43,6 +43,24 @@ class GuardStatus:
     timeouts: int = 0
     last_reason: str = ""
     command_age: float = float("inf")  # s since the last valid command
+
+    def diagnostics(self) -> dict[str, object]:
+        """The guard's /diagnostics values, the same for the plant and the valve driver."""
+        return {
+            "commands_accepted": self.accepted,
+            "commands_clamped": self.clamped,
+            "watchdog_timeouts": self.timeouts,
+            "guard_state": self.state.value,
+            **{f"rejected_{reason}": n for reason, n in sorted(self.rejected.items())},
+        }
+
+    def problem(self) -> tuple[str, str] | None:
+        """(level, message) when the valves are not under command (fail-safe), else None."""
+        if self.state in (GuardState.TIMEOUT, GuardState.ESTOP):
+            return "error", f"{self.state.value}: valves at the fail-safe opening"
+        if self.state is GuardState.WAITING:
+            return "warn", "no valid command yet: valves at the fail-safe opening"
+        return None
 
 
 class CommandGuard:

@@ -1,1 +1,2 @@
-"""Stepping and simulation: one stepping function, a loop, and a result object."""
+"""Simulation on top of the plant's stepping function: the offline loop (``simulate``), its result object,
+and the plant/controller node logic without ROS (``loops``)."""

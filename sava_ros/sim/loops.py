@@ -16,53 +16,22 @@ good one.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import StrEnum
 
 import numpy as np
 
-from sava_ros.contract import JointArrays, ns_from_s, pack_state, s_from_ns
+from sava_ros.contract import JointArrays, Mode, ns_from_s, pack_state, s_from_ns
 from sava_ros.control.base import Controller
 from sava_ros.errors import ControlError, ParameterError
 from sava_ros.models.layout import StateLayout, layout_for
 from sava_ros.models.params import PlantParams
-from sava_ros.safety import CommandGuard, GuardState, GuardStatus
-from sava_ros.sim.step import Plant
+from sava_ros.plant.step import Plant
+from sava_ros.realtime.stats import LatencyStats
+from sava_ros.safety import CommandGuard, GuardStatus
 
 #: Realtime: most missed periods integrated in one tick before the plant stops catching up.
 MAX_CATCH_UP = 50
 #: Lockstep: most road samples held ahead of the current period (bounded memory).
 ROAD_AHEAD_LIMIT = 10_000
-#: Latency samples kept for the percentiles (a ring buffer: memory stays flat on long runs).
-LATENCY_WINDOW = 20_000
-
-
-class Mode(StrEnum):
-    LOCKSTEP = "lockstep"
-    REALTIME = "realtime"
-
-
-class LatencyStats:
-    """State-to-command latency [s] over the last LATENCY_WINDOW commands, plus counters."""
-
-    def __init__(self) -> None:
-        self._buf = np.zeros(LATENCY_WINDOW)
-        self._n = 0
-
-    def add(self, latency_s: float) -> None:
-        self._buf[self._n % LATENCY_WINDOW] = latency_s
-        self._n += 1
-
-    @property
-    def count(self) -> int:
-        return self._n
-
-    def percentiles(self) -> dict[str, float]:
-        """p50, p99 and max [s]; NaN before the first sample."""
-        if self._n == 0:
-            return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
-        data = self._buf[: min(self._n, LATENCY_WINDOW)]
-        p50, p99 = np.percentile(data, [50, 99])
-        return {"p50": float(p50), "p99": float(p99), "max": float(np.max(data))}
 
 
 @dataclass
@@ -208,7 +177,6 @@ class PlantLoop:
         """(level, message, values) of the plant's diagnostics; values also form the run summary."""
         c = self.counters
         g = self.guard_status(now_s)
-        lat = self.latency.percentiles()
         values: dict[str, object] = {
             "mode": self.mode.value,
             "steps": c.steps,
@@ -219,21 +187,13 @@ class PlantLoop:
             "deadline_miss_rate": round(c.deadline_misses / max(1, c.steps), 6),
             "stale_commands": c.stale_commands,
             "road_stale_steps": c.road_stale_steps,
-            "latency_p50_ms": round(1e3 * lat["p50"], 4),
-            "latency_p99_ms": round(1e3 * lat["p99"], 4),
-            "latency_max_ms": round(1e3 * lat["max"], 4),
-            "commands_accepted": g.accepted,
-            "commands_clamped": g.clamped,
-            "watchdog_timeouts": g.timeouts,
-            "guard_state": g.state.value,
-            **{f"rejected_{reason}": n for reason, n in sorted(g.rejected.items())},
+            **self.latency.diagnostics_ms(),
+            **g.diagnostics(),
         }
         if not started:
             return "warn", "waiting for peers", values
-        if g.state in (GuardState.TIMEOUT, GuardState.ESTOP):
-            return "error", f"{g.state.value}: valves at the fail-safe opening", values
-        if g.state is GuardState.WAITING:
-            return "warn", "no valid command yet: valves at the fail-safe opening", values
+        if (problem := g.problem()) is not None:
+            return (*problem, values)
         age = self.road_age(now_s)
         if age > self.road_timeout and not self.done:
             since = "no road sample yet" if self._road_at is None else f"no /sava/road for {age:.3g} s"

@@ -15,8 +15,8 @@ from sava_ros.errors import SavaError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, StateLayout, layout_for
 from sava_ros.models.params import PlantParams, from_dict, to_dict
-from sava_ros.sim import kernels as K
-from sava_ros.sim.step import pack
+from sava_ros.plant import kernels as K
+from sava_ros.plant.step import pack
 
 #: Units of the derived columns.
 DERIVED_UNITS: dict[str, str] = {

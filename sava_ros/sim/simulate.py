@@ -16,10 +16,10 @@ from sava_ros.control.base import Controller, FixedValves
 from sava_ros.errors import SimulationError
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams
+from sava_ros.plant import kernels as K
+from sava_ros.plant.step import advance, body_velocities, initial_state, pack
 from sava_ros.road.base import RoadProfile
-from sava_ros.sim import kernels as K
 from sava_ros.sim.result import SimResult
-from sava_ros.sim.step import advance, body_velocities, initial_state, pack
 
 #: Control periods per compiled chunk (one progress-bar tick).
 CHUNK = 1000

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sava_ros.hardware import protocol as P
-from sava_ros.hardware.backend import CHANNELS
+from sava_ros.hardware.base import CHANNELS
 from sava_ros.hardware.errors import HardwareError, ProtocolError
 
 f32 = st.floats(width=32, allow_nan=False)

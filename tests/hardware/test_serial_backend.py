@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from sava_ros.hardware import protocol as P
-from sava_ros.hardware.backend import Fault, FaultCode, Sample
+from sava_ros.hardware.base import Fault, FaultCode, Sample
 from sava_ros.hardware.errors import DeviceResetError, DeviceTimeoutError, HardwareError, VersionMismatchError
 from sava_ros.hardware.fake_device import FakeDeviceThread, open_pty
 from sava_ros.hardware.serial_backend import SerialBackend

@@ -9,8 +9,8 @@ from sava_ros.errors import ParameterError
 from sava_ros.hardware import HardwareError, make_backend
 from sava_ros.hardware.sim_backend import SimBackend
 from sava_ros.models.params import PlantParams
+from sava_ros.plant.step import Plant, body_kinematics
 from sava_ros.road import make_road
-from sava_ros.sim.step import Plant, body_kinematics
 
 N_STEPS = 300
 

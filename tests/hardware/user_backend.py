@@ -7,7 +7,7 @@ from types import TracebackType
 
 import numpy as np
 
-from sava_ros.hardware.backend import Fault, Sample
+from sava_ros.hardware.base import Fault, Sample
 
 
 class EchoBackend:

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sava_ros.contract import ns_from_s, pack_command, unpack_state
+from sava_ros.contract import Mode, ns_from_s, pack_command, unpack_state
 from sava_ros.control import make_controller
 from sava_ros.errors import ParameterError
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
 from sava_ros.road import make_road
 from sava_ros.safety import GuardState
-from sava_ros.sim.loops import MAX_CATCH_UP, ControllerLoop, LatencyStats, Mode, PlantLoop
+from sava_ros.sim.loops import MAX_CATCH_UP, ControllerLoop, LatencyStats, PlantLoop
 from sava_ros.sim.simulate import simulate
 
 

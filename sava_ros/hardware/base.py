@@ -3,7 +3,7 @@
 A backend takes valve areas and gives back sensor samples. The valve-driver node puts every command
 through :class:`~sava_ros.safety.CommandGuard` first and then calls :meth:`ValveBackend.write_areas`;
 which backend it talks to is one string (``"sim"``, ``"serial"`` or ``"package.module:ClassName"``) given
-to :func:`make_backend`, so swapping the simulated plant for a rig is a configuration change.
+to :func:`sava_ros.hardware.registry.make_backend`, so swapping the simulated plant for a rig is a configuration change.
 
 A :class:`Sample` holds only what a rig can measure, in the sign conventions of ``/sava/state``
 (:mod:`sava_ros.contract`): stroke = extension of the actuator (seat: x_a - x_s, suspension: x_s - x_u),
@@ -13,10 +13,8 @@ does not have is NaN. :func:`state_from_sample` maps a sample to the ``/sava/sta
 
 from __future__ import annotations
 
-import importlib
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
 from types import TracebackType
@@ -25,7 +23,6 @@ from typing import Any, Protocol, Self, runtime_checkable
 import numpy as np
 
 from sava_ros.contract import ACTUATOR_ENTRIES, VALVE_ENTRIES, JointArrays, state_names
-from sava_ros.hardware.errors import HardwareError
 from sava_ros.models.layout import LUMPED, StateLayout
 
 #: Every sensor channel a rig can have, in the order the serial protocol's SAMPLE and sensor mask use
@@ -211,60 +208,3 @@ def state_from_sample(sample: Sample, layout: StateLayout = LUMPED, *, stamp_ns:
     for i, name in enumerate(VALVE_ENTRIES):
         position[index[name]] = sample.valve_area[i]
     return JointArrays(names, position, velocity, effort, sample.t_host_ns if stamp_ns is None else stamp_ns)
-
-
-# ------------------------------------------------------------------------------------------ registry
-
-
-def _sim(**options: Any) -> ValveBackend:
-    from sava_ros.hardware.sim_backend import SimBackend
-
-    return SimBackend(**options)
-
-
-def _serial(**options: Any) -> ValveBackend:
-    from sava_ros.hardware.serial_backend import SerialBackend
-
-    return SerialBackend(**options)
-
-
-#: Built-in backends; anything else is ``"package.module:ClassName"``.
-BACKENDS: dict[str, Callable[..., ValveBackend]] = {"sim": _sim, "serial": _serial}
-
-
-def _user_class(spec: str) -> Callable[..., Any]:
-    module_name, _, attr = spec.partition(":")
-    if not module_name or not attr:
-        raise HardwareError(f"unknown backend {spec!r}; use one of {', '.join(BACKENDS)} or 'package.module:ClassName'")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as err:
-        raise HardwareError(
-            f"backend {spec!r}: cannot import module {module_name!r} ({err}); is it installed in this environment?"
-        ) from err
-    try:
-        cls: Callable[..., Any] = getattr(module, attr)
-    except AttributeError as err:
-        raise HardwareError(f"backend {spec!r}: module {module_name!r} has no attribute {attr!r}") from err
-    return cls
-
-
-def make_backend(spec: str, **options: Any) -> ValveBackend:
-    """Build (not open) the backend ``spec`` with keyword ``options`` for its constructor.
-
-    Raises :class:`HardwareError` for an unknown spec, a class that cannot be imported, bad options, or
-    an object that does not implement :class:`ValveBackend`.
-    """
-    factory = BACKENDS.get(spec) or _user_class(spec)
-    try:
-        backend = factory(**options)
-    except TypeError as err:
-        raise HardwareError(f"backend {spec!r} does not take these options ({err}); check the option names") from err
-    missing = [
-        m
-        for m in ("open", "close", "write_areas", "read_sample", "faults", "diagnostics", "__enter__", "__exit__")
-        if not callable(getattr(backend, m, None))
-    ]
-    if missing:
-        raise HardwareError(f"backend {spec!r} is not a ValveBackend: it lacks {', '.join(missing)}")
-    return backend

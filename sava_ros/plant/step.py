@@ -2,7 +2,7 @@
 
 ``advance(x, valve_areas, road, params)`` moves the state one control period with the valve areas held
 (zero-order hold, as a digital controller would) and the road sample of the period start. The scheme is
-described in :mod:`sava_ros.sim.kernels`.
+described in :mod:`sava_ros.plant.kernels`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from sava_ros.errors import CommandRejectedError, SimulationError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, StateLayout, layout_for
 from sava_ros.models.params import OrificeLaw, PlantParams
-from sava_ros.sim import kernels as K
+from sava_ros.plant import kernels as K
 
 #: Largest omega*h of the shut-valve hydraulic mode for which the explicit velocity update is accurate
 #: (stable below 2; 0.5 keeps the phase error of that mode under 1 %).

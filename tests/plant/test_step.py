@@ -14,11 +14,11 @@ from sava_ros.models import sava as hyd
 from sava_ros.models.layout import layout_for
 from sava_ros.models.linear import linear_model
 from sava_ros.models.params import OrificeLaw, PlantParams, SeatParams, VehicleParams
+from sava_ros.plant import kernels as K
+from sava_ros.plant.step import Plant, advance, initial_state, validate_command
 from sava_ros.road import make_road
-from sava_ros.sim import kernels as K
 from sava_ros.sim.result import SimResult
 from sava_ros.sim.simulate import simulate
-from sava_ros.sim.step import Plant, advance, initial_state, validate_command
 from tests.helpers import FlatRoad, SineRoad, with_integration
 
 MODELS = ["lumped", "iso"]

@@ -16,7 +16,7 @@ pressure equation keeps the same closed form, with the cushion's damping folded 
 ``P_CQ`` is the flow per unit area and per unit g(P): C_d sqrt(2 / rho) for the turbulent law, a
 conductance per unit area for the laminar one.
 
-Parameters travel as one float64 vector packed by :func:`sava_ros.sim.step.pack` with the indices below.
+Parameters travel as one float64 vector packed by :func:`sava_ros.plant.step.pack` with the indices below.
 """
 
 from __future__ import annotations

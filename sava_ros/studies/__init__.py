@@ -1,0 +1,1 @@
+"""Studies over many simulations: tuning the controller weights (``sava tune``)."""

@@ -63,10 +63,11 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("models", "realtime"),  # parameters and layouts; loop statistics and hygiene (no sava_ros below)
     ("road", "plant", "bag"),  # road profiles; the one stepping function; the generic rosbag2 package
     ("contract",),  # topics, QoS and message layouts of the graph
-    ("control",),
+    ("control", "estimation"),  # controllers; state estimation for rigs
     ("safety",),
     ("sim", "hardware"),  # the loops over the plant; the rig backends
-    ("runconfig", "analysis", "studies"),
+    ("runconfig", "analysis"),
+    ("studies",),  # tuning and sweeps over many runs (above analysis: they use its metrics)
     ("graph",),  # launching the graph (no rclpy)
     ("nodes",),  # the only rclpy code
     ("cli",),

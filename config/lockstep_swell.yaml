@@ -14,13 +14,11 @@
     min_state_subscribers: 1
 /sava_controller:
   ros__parameters:
-    use_sim_time: true
     mode: lockstep
     controller: lyapunov
     case: both
 /sava_road:
   ros__parameters:
-    use_sim_time: true
     mode: lockstep
     road: swell
     speed_kmh: 50.0

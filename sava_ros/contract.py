@@ -22,6 +22,7 @@ Times: bag and message times are integer nanoseconds, core times float seconds; 
 from __future__ import annotations
 
 import dataclasses
+import json
 import signal
 from dataclasses import dataclass
 from enum import StrEnum
@@ -29,9 +30,10 @@ from enum import StrEnum
 import numpy as np
 
 from sava_ros.bag.qos import QosSpec as QosSpec
-from sava_ros.models.layout import ACTUATORS, VALVES, StateLayout, layout_for
-from sava_ros.models.params import PlantParams
-from sava_ros.plant.step import body_kinematics
+from sava_ros.models.layout import ACTUATORS, VALVES, ModelKind, StateLayout, layout_for
+from sava_ros.models.params import PlantParams, from_dict, to_dict
+from sava_ros.plant import kernels as K
+from sava_ros.plant.step import pack
 from sava_ros.timebase import NS_PER_S as NS_PER_S  # re-exported: the contract is where nodes look
 from sava_ros.timebase import ns_from_s as ns_from_s
 from sava_ros.timebase import ns_from_stamp as ns_from_stamp
@@ -61,7 +63,13 @@ class Topic:
 CONTROL_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=1000)
 #: Diagnostics are periodic summaries; losing one is harmless.
 DIAG_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=10)
-#: /clock, one tick per period in lockstep: reliable (compatible with rclpy's time-source subscription) and as
+#: Lockstep: the plant publishes /clock every this many periods (10 ms of sim time at 1 kHz): enough for tools
+#: that follow sim time and for the road node, which streams ROAD_LOOKAHEAD periods ahead of it. The nodes
+#: themselves run on the stamps of the messages, not on /clock (no per-step traffic nobody needs).
+CLOCK_EVERY = 10
+#: Lockstep: periods the road node publishes ahead of the last /clock (well inside the topic's depth).
+ROAD_LOOKAHEAD = 50
+#: /clock in lockstep: reliable (compatible with rclpy's time-source subscription) and as
 #: deep as the control topics so that a recorder lagging for a moment loses nothing.
 CLOCK_QOS = QosSpec(reliability="reliable", durability="volatile", history="keep_last", depth=1000)
 #: What the recorder subscribes with: a deep reader queue (history is not part of QoS compatibility), so a
@@ -100,7 +108,7 @@ CLOCK = Topic(
     "/clock",
     "rosgraph_msgs/msg/Clock",
     CLOCK_QOS,
-    "once per control period (lockstep only)",
+    "every CLOCK_EVERY control periods (lockstep only)",
     "ns",
     "simulation time owned by the plant in lockstep mode",
 )
@@ -136,6 +144,41 @@ ROAD_ENTRY = "road"
 #: metadata.yaml custom_data key under which the graph runner stores the run's description (JSON).
 RUN_INFO_KEY = "sava_run"
 
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a recorded run was: stored with every bag the graph runner records (``RUN_INFO_KEY``), so the
+    analysis of a bag needs no guessing (plant parameters, controller, case, road, mode)."""
+
+    params: PlantParams
+    controller: str
+    case: str
+    road: str
+    speed_kmh: float
+    seed: int
+    mode: Mode
+    duration: float
+
+    def to_json(self) -> str:
+        doc = {**dataclasses.asdict(self), "params": to_dict(self.params), "mode": self.mode.value}
+        return json.dumps(doc, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> RunInfo:
+        """Raises ValueError / KeyError / TypeError for a description that is not one of ours."""
+        doc = json.loads(text)
+        return cls(
+            params=from_dict(PlantParams, doc["params"]),
+            controller=str(doc["controller"]),
+            case=str(doc["case"]),
+            road=str(doc["road"]),
+            speed_kmh=float(doc["speed_kmh"]),
+            seed=int(doc["seed"]),
+            mode=Mode(doc["mode"]),
+            duration=float(doc["duration"]),
+        )
+
+
 #: Process contract between the launcher and a node: on this signal a sava node writes every thread's
 #: Python stack to its log (the launcher sends it, before SIGKILL, to a node that ignored SIGINT/SIGTERM).
 STACK_DUMP_SIGNAL = signal.SIGUSR1
@@ -163,19 +206,73 @@ def state_names(layout: StateLayout) -> tuple[str, ...]:
     return (*layout.body_names, *ACTUATOR_ENTRIES, *VALVE_ENTRIES)
 
 
+class StateWriter:
+    """Writes the /sava/state arrays of a state into preallocated arrays (a codec's views, on the plant's hot
+    path): the compiled kinematics kernel fills the bodies in place, the actuators and valves follow.
+
+    Layout: ``state_names(layout)``; position = body positions, strokes, valve areas; velocity = body
+    velocities, stroke rates, 0; effort = absolute accelerations, dP, 0.
+    """
+
+    def __init__(self, params: PlantParams, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> None:
+        self.layout = layout_for(params.model)
+        self.names = state_names(self.layout)
+        n = len(self.names)
+        if not (len(position) == len(velocity) == len(effort) == n):
+            raise ValueError(f"/sava/state arrays need {n} entries each")
+        nb = len(self.layout.bodies)
+        self._p = pack(params)
+        self._iso = self.layout.kind is ModelKind.ISO
+        self.position, self.velocity, self.effort = position, velocity, effort
+        self._bodies = (position[:nb], velocity[:nb], effort[:nb])
+        b = self.layout.body_names
+        self._seat, self._sprung, self._unsprung = b.index("seat"), b.index("sprung"), b.index("unsprung")
+        self._nb = nb
+        lay = self.layout
+        self._dp, self._av = (lay.dp1, lay.dp2), (lay.av1, lay.av2)
+
+    def write(self, x: np.ndarray, xd: float) -> None:
+        """The arrays of state ``x`` with road displacement ``xd`` at the same instant (tyre force)."""
+        pos, vel, eff = self.position, self.velocity, self.effort
+        K.body_kinematics(x, xd, self._p, self._iso, *self._bodies)
+        nb, seat, sprung, unsprung = self._nb, self._seat, self._sprung, self._unsprung
+        pos[nb] = pos[seat] - pos[sprung]
+        pos[nb + 1] = pos[sprung] - pos[unsprung]
+        vel[nb] = vel[seat] - vel[sprung]
+        vel[nb + 1] = vel[sprung] - vel[unsprung]
+        eff[nb], eff[nb + 1] = x[self._dp[0]], x[self._dp[1]]
+        pos[nb + 2], pos[nb + 3] = x[self._av[0]], x[self._av[1]]
+        vel[nb + 2] = vel[nb + 3] = eff[nb + 2] = eff[nb + 3] = 0.0
+
+
 def pack_state(params: PlantParams, x: np.ndarray, road: tuple[float, float], stamp_ns: int) -> JointArrays:
     """The /sava/state arrays of state ``x`` with road sample (x_d, x'_d) (needed for the accelerations)."""
-    lay = layout_for(params.model)
-    pos_b, vel_b, acc_b = body_kinematics(params, x, road[0])
-    s1, s2 = (
-        pos_b[lay.body_names.index("seat")] - pos_b[lay.body_names.index("sprung")],
-        pos_b[lay.body_names.index("sprung")] - pos_b[lay.body_names.index("unsprung")],
-    )
-    v_seat, v_sprung, v_unsprung = (vel_b[lay.body_names.index(b)] for b in ("seat", "sprung", "unsprung"))
-    position = np.concatenate([pos_b, [s1, s2], [x[lay.av1], x[lay.av2]]])
-    velocity = np.concatenate([vel_b, [v_seat - v_sprung, v_sprung - v_unsprung], [0.0, 0.0]])
-    effort = np.concatenate([acc_b, [x[lay.dp1], x[lay.dp2]], [0.0, 0.0]])
-    return JointArrays(state_names(lay), position, velocity, effort, stamp_ns)
+    n = len(state_names(layout_for(params.model)))
+    writer = StateWriter(params, np.empty(n), np.empty(n), np.empty(n))
+    writer.write(np.asarray(x, dtype=float), float(road[0]))
+    return JointArrays(writer.names, writer.position, writer.velocity, writer.effort, stamp_ns)
+
+
+class StateReader:
+    """The state vector from /sava/state arrays in the plant's own entry order (the controller's hot path);
+    a message in another order goes through :func:`unpack_state` by name."""
+
+    def __init__(self, layout: StateLayout) -> None:
+        self.layout = layout
+        self.names = state_names(layout)
+        k = {n: i for i, n in enumerate(self.names)}
+        self._pos_to = np.array([ip for _b, ip, _iv in layout.bodies] + [layout.av1, layout.av2])
+        self._pos_from = np.array([k[b] for b, _ip, _iv in layout.bodies] + [k[v] for v in VALVE_ENTRIES])
+        self._vel_to = np.array([iv for _b, _ip, iv in layout.bodies if iv is not None])
+        self._vel_from = np.array([k[b] for b, _ip, iv in layout.bodies if iv is not None])
+        self._dp_to = np.array([layout.dp1, layout.dp2])
+        self._dp_from = np.array([k[a] for a in ACTUATOR_ENTRIES])
+
+    def read(self, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray, out: np.ndarray) -> np.ndarray:
+        out[self._pos_to] = position[self._pos_from]
+        out[self._vel_to] = velocity[self._vel_from]
+        out[self._dp_to] = effort[self._dp_from]
+        return out
 
 
 def unpack_state(layout: StateLayout, msg: JointArrays) -> np.ndarray:

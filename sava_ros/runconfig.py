@@ -21,7 +21,62 @@ _MODE_META = {
 
 
 @dataclass(frozen=True)
-class PlantRunConfig(Validated):
+class RealtimeOptions(Validated):
+    """Real-time hygiene of a node process (``sava_ros.realtime.hygiene``), each step off by default: what
+    the system refuses is reported in one line and the node runs without it."""
+
+    cpus: tuple[int, ...] = field(
+        default=(),
+        metadata={"unit": "-", "doc": "CPU affinity of the node process, e.g. [1] (empty: any CPU)", "source": "-"},
+    )
+    priority: int = param_field(
+        0, "-", "SCHED_FIFO priority of the loop thread, 1-99 (0: normal scheduling)", ge=0, le=99, source="-"
+    )
+    lock_memory: bool = field(
+        default=False,
+        metadata={"unit": "-", "doc": "mlockall before the loop starts: no page faults inside a period", "source": "-"},
+    )
+    freeze_gc: bool = field(
+        default=False,
+        metadata={
+            "unit": "-",
+            "doc": "freeze the garbage collector after start-up; collect only between periods",
+            "source": "-",
+        },
+    )
+
+    def _check(self) -> None:
+        if any(c < 0 for c in self.cpus):
+            raise ParameterError("rt.cpus", f"CPU numbers are >= 0, got {list(self.cpus)}")
+
+    def options(self) -> dict[str, object]:
+        """The keyword arguments of ``apply_hygiene`` (empty when every step is off)."""
+        on = self.cpus or self.priority or self.lock_memory or self.freeze_gc
+        return (
+            {"cpus": self.cpus, "priority": self.priority, "lock_memory": self.lock_memory, "freeze_gc": self.freeze_gc}
+            if on
+            else {}
+        )
+
+
+@dataclass(frozen=True)
+class NodeRunConfig(Validated):
+    """What every sava node takes: where its run summary goes, its real-time hygiene, its diagnostics rate."""
+
+    summary_path: str = field(
+        default="",
+        metadata={
+            "unit": "-",
+            "doc": "write the node's run summary (JSON) here when it ends (empty: none); the graph runner reads it",
+            "source": "-",
+        },
+    )
+    rt: RealtimeOptions = field(default_factory=RealtimeOptions)
+    diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
+
+
+@dataclass(frozen=True)
+class PlantRunConfig(NodeRunConfig):
     mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
     duration: float = param_field(5.0, "s", "simulated time; the plant stops after it", gt=0.0, source="-")
     command_timeout: float = param_field(
@@ -49,11 +104,10 @@ class PlantRunConfig(Validated):
     start_timeout: float = param_field(
         30.0, "s", "give up when the peers have not connected after this long", gt=0.0, source="-"
     )
-    diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
 
 
 @dataclass(frozen=True)
-class ControllerRunConfig(Validated):
+class ControllerRunConfig(NodeRunConfig):
     mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
     controller: str = field(
         default="lyapunov",
@@ -87,7 +141,6 @@ class ControllerRunConfig(Validated):
         ge=0,
         source="-",
     )
-    diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")
 
     def _check(self) -> None:
         if self.trigger not in ("state", "timer"):
@@ -95,7 +148,7 @@ class ControllerRunConfig(Validated):
 
 
 @dataclass(frozen=True)
-class RoadRunConfig(Validated):
+class RoadRunConfig(NodeRunConfig):
     mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
     road: str = field(
         default="swell", metadata={"unit": "-", "doc": "swell, white-noise, iso8608-A..H or csv:PATH", "source": "-"}
@@ -119,7 +172,7 @@ class RoadRunConfig(Validated):
 
 
 @dataclass(frozen=True)
-class RecorderRunConfig(Validated):
+class RecorderRunConfig(NodeRunConfig):
     path: str = field(
         default="",
         metadata={"unit": "-", "doc": "bag directory to create (must not exist, or be empty)", "source": "-"},
@@ -170,7 +223,7 @@ class RecorderRunConfig(Validated):
 
 
 @dataclass(frozen=True)
-class DriverRunConfig(Validated):
+class DriverRunConfig(NodeRunConfig):
     backend: str = field(
         default="sim",
         metadata={
@@ -190,4 +243,3 @@ class DriverRunConfig(Validated):
     reopen_period: float = param_field(
         1.0, "s", "after a hardware error, try to reopen the backend this often", gt=0.0, source="-"
     )
-    diagnostics_period: float = param_field(1.0, "s", "period of /diagnostics", gt=0.0, source="-")

@@ -41,7 +41,7 @@ def test_example_configs_name_only_real_parameters() -> None:
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     declared = {
-        node: {row.split("`")[1] for cls, prefix in parts for row in mod.rows(cls, prefix)} | {"use_sim_time"}
+        node: {row.split("`")[1] for cls, prefix in parts for row in mod.rows(cls, prefix)}
         for _, node, parts in mod.NODES
     }
     files = sorted((ROOT / "config").glob("*.yaml"))

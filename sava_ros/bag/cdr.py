@@ -109,3 +109,105 @@ def decode_joint_state(data: bytes | bytearray | memoryview, cache: JointStateDe
             cache._block, cache._names = bytes(buf[start:pos]), names
     position, velocity, effort = doubles(), doubles(), doubles()
     return JointStateData(names, position, velocity, effort, sec * NS_PER_S + nanosec)
+
+
+# --------------------------------------------------------------------------------------- encoding
+
+_ENCAPSULATION_LE = b"\x00\x01\x00\x00"  # CDR_LE, options 0
+
+
+def _align(n: int, k: int) -> int:
+    """Padding that aligns offset ``n`` (counted from the start of the buffer) to ``k`` bytes in CDR."""
+    return -(n - _HEADER) % k
+
+
+class JointStateCodec:
+    """Encode and decode the JointStates of one fixed layout (names and array lengths) without building a
+    message object: the control loop's hot path.
+
+    The serialized message lives in one preallocated ``bytearray``; :attr:`position`, :attr:`velocity`
+    and :attr:`effort` are writable float64 views into it, so a node fills them (or a compiled kernel
+    writes into them) and :meth:`encode` stamps and returns the bytes to publish. :meth:`decode` reads a
+    received buffer of the same layout into the same views in one copy, after checking that its length and
+    name block equal the template's (a foreign publisher with other names or lengths gets ``False``, and
+    the caller falls back to :func:`decode_joint_state` and matching by name).
+    """
+
+    def __init__(self, names: tuple[str, ...], n_position: int, n_velocity: int, n_effort: int) -> None:
+        self.names = tuple(names)
+        out = bytearray(_ENCAPSULATION_LE)
+        out += b"\x00" * 8  # sec, nanosec
+        out += _U32.pack(1) + b"\x00"  # frame_id = ""
+        out += b"\x00" * _align(len(out), 4)
+        self._names_at = len(out)
+        out += _U32.pack(len(self.names))
+        for name in self.names:
+            raw = name.encode("utf-8") + b"\x00"
+            out += b"\x00" * _align(len(out), 4) + _U32.pack(len(raw)) + raw
+        self._names_end = len(out)
+        offsets: list[int] = []
+        for n in (n_position, n_velocity, n_effort):
+            out += b"\x00" * _align(len(out), 4) + _U32.pack(n)
+            if n:
+                out += b"\x00" * _align(len(out), 8)
+            offsets.append(len(out))
+            out += b"\x00" * (8 * n)
+        self.buffer = out
+        self._names_block = bytes(out[self._names_at : self._names_end])
+        self._view = memoryview(out)
+        self.position, self.velocity, self.effort = (
+            np.frombuffer(out, dtype="<f8", count=n, offset=off)
+            for n, off in zip((n_position, n_velocity, n_effort), offsets, strict=True)
+        )
+        self._data = np.frombuffer(out, dtype=np.uint8)
+        self._doubles_at = offsets[0] if n_position else self._names_end
+
+    @property
+    def size(self) -> int:
+        return len(self.buffer)
+
+    def encode(self, stamp_ns: int) -> bytes:
+        """The message with the current array values, stamped ``stamp_ns`` (a new ``bytes`` object)."""
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        _STAMP.pack_into(self.buffer, _HEADER, sec, nanosec)
+        return bytes(self.buffer)
+
+    def decode(self, data: bytes) -> int | None:
+        """Read ``data`` into the views if it has this codec's layout; returns its stamp [ns], else None."""
+        if len(data) < self.size or data[self._names_at : self._names_end] != self._names_block:
+            return None
+        if data[1] not in _LITTLE_ENDIAN_KINDS:
+            return None
+        self._data[self._names_end : self.size] = np.frombuffer(
+            data, dtype=np.uint8, count=self.size - self._names_end, offset=self._names_end
+        )
+        sec, nanosec = _STAMP.unpack_from(data, _HEADER)
+        return int(sec * NS_PER_S + nanosec)
+
+
+_CLOCK = struct.Struct("<4siI")
+
+
+def encode_clock(t_ns: int) -> bytes:
+    """A serialized ``rosgraph_msgs/msg/Clock``."""
+    sec, nanosec = divmod(t_ns, NS_PER_S)
+    return _CLOCK.pack(_ENCAPSULATION_LE, sec, nanosec)
+
+
+def decode_clock(data: bytes) -> int:
+    """Time [ns] of a serialized ``rosgraph_msgs/msg/Clock`` (or of any message starting with a stamp)."""
+    if len(data) < _HEADER + 8 or data[1] not in _LITTLE_ENDIAN_KINDS:
+        raise ValueError("not a little-endian CDR Clock")
+    sec, nanosec = _STAMP.unpack_from(data, _HEADER)
+    return int(sec * NS_PER_S + nanosec)
+
+
+def encode_bool(value: bool) -> bytes:
+    """A serialized ``std_msgs/msg/Bool``."""
+    return _ENCAPSULATION_LE + (b"\x01" if value else b"\x00")
+
+
+def decode_bool(data: bytes) -> bool:
+    if len(data) < _HEADER + 1 or data[1] not in _LITTLE_ENDIAN_KINDS:
+        raise ValueError("not a little-endian CDR Bool")
+    return data[_HEADER] != 0

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -11,8 +10,7 @@ from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
-from sava_ros.graph.runner import GraphConfig, run_graph
-from sava_ros.models.params import to_dict
+from sava_ros.graph.runner import GraphConfig, GraphRun, run_graph, with_rt_preset
 from sava_ros.road import make_road
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
 
@@ -33,7 +31,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--bag", type=Path, default=None, help="record every topic into this bag directory")
     p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
-    p.add_argument("--single-process", action="store_true", help="run all nodes in one process")
+    p.add_argument("--single-process", action="store_true", help="run all nodes in one process (one runtime)")
+    p.add_argument(
+        "--rt",
+        action="store_true",
+        help="real-time hygiene: CPU affinity, SCHED_FIFO, mlockall, GC frozen "
+        "(docs/ros_runtime.md; what the system refuses is reported and skipped)",
+    )
     p.add_argument(
         "--command-timeout",
         type=float,
@@ -49,22 +53,10 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
     make_controller(args.controller, params, args.case)  # fail here, not in a node, on a bad name
     make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
     recorder = None
-    if args.bag is not None:
-        info = {
-            "params": to_dict(params),
-            "controller": args.controller,
-            "case": args.case,
-            "road": args.road,
-            "speed_kmh": args.speed_kmh,
-            "seed": args.seed,
-            "mode": args.mode,
-            "duration": args.duration,
-        }
-        recorder = RecorderRunConfig(
-            path=str(args.bag.resolve()), compression=args.compression, run_info=json.dumps(info, sort_keys=True)
-        )
+    if args.bag is not None:  # the runner records the run's description with it
+        recorder = RecorderRunConfig(path=str(args.bag.resolve()), compression=args.compression)
     mode = Mode(args.mode)
-    return GraphConfig(
+    cfg = GraphConfig(
         params=params,
         plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=args.command_timeout),
         controller=ControllerRunConfig(mode=mode, controller=args.controller, case=args.case),
@@ -78,22 +70,33 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
         ),
         recorder=recorder,
     )
+    return with_rt_preset(cfg) if args.rt else cfg
 
 
-def format_summary(s: dict[str, object]) -> str:
-    return (
-        f"{s['mode']} run: {s['steps']} steps ({s['sim_time_s']} s simulated) in {s['wall_s']} s wall, "
-        f"{s['steps_per_s']} steps/s; state-to-command latency p50 {s['latency_p50_ms']} ms, "
-        f"p99 {s['latency_p99_ms']} ms, max {s['latency_max_ms']} ms; deadline misses {s['deadline_misses']} "
-        f"({100 * float(s['deadline_miss_rate']):.3f} %); commands accepted {s['commands_accepted']}, "
-        f"watchdog timeouts {s['watchdog_timeouts']}; DDS domain {s['domain_id']}"
-        + (
-            f"\nWARNING: {s['road_stale_steps']} steps ran on a stale road sample (no /sava/road within the "
-            "plant's road_timeout): the road node fell behind or died; do not use this run's results"
-            if s.get("road_stale_steps")
-            else ""
+def format_summary(run: GraphRun) -> str:
+    s = run.plant
+    lines = [
+        f"{s.mode.value} run: {s.steps} steps ({s.sim_time_s} s simulated) in {s.wall_s} s wall, "
+        f"{s.steps_per_s} steps/s; state-to-command latency p50 {s.latency_p50_ms} ms, "
+        f"p99 {s.latency_p99_ms} ms, max {s.latency_max_ms} ms; deadline misses {s.deadline_misses} "
+        f"({100 * s.deadline_miss_rate:.3f} %); commands accepted {s.commands_accepted}, "
+        f"watchdog timeouts {s.watchdog_timeouts}; DDS domain {run.domain_id}"
+    ]
+    if s.mode is Mode.REALTIME:
+        lines.append(
+            f"periods without their command by the next tick: {s.periods_without_command} "
+            f"({100 * s.period_without_command_rate:.3f} %)"
         )
-    )
+    cpu = run.cpu_per_period_us()
+    lines.append("CPU per period [us]: " + ", ".join(f"{k} {v:g}" for k, v in cpu.items()))
+    if s.road_stale_steps:
+        lines.append(
+            f"WARNING: {s.road_stale_steps} steps ran on a stale road sample (no /sava/road within the "
+            "plant's road_timeout): the road node fell behind or died; do not use this run's results"
+        )
+    if lost := run.unrecorded():
+        lines.append("WARNING: messages sent but not in the bag: " + ", ".join(f"{t} {n}" for t, n in lost.items()))
+    return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -104,8 +107,8 @@ def run(args: argparse.Namespace) -> int:
         except OSError as err:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
     sink = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    summary = run_graph(cfg, sink=sink, single_process=args.single_process)
-    print(format_summary(summary))
+    result = run_graph(cfg, sink=sink, single_process=args.single_process)
+    print(format_summary(result))
     if args.bag is not None:
         from sava_ros.bag import format_info, info
 

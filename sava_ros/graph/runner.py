@@ -3,14 +3,17 @@
 Pure Python (no rclpy here): it writes one ``--params-file`` from the same dataclasses the nodes
 declare their parameters from, starts the nodes with :class:`~sava_ros.graph.launcher.Launcher`, waits
 for the plant to finish (it ends itself after ``duration``), stops the others cleanly (the recorder
-closes its bag) and returns the plant's summary. ``--single-process`` runs the same nodes in one process
-(:mod:`sava_ros.nodes.graph`).
+closes its bag) and returns a :class:`GraphRun`: every node writes its run summary as JSON to the
+``summary_path`` the params file gives it, and the runner reads those files (data, not log lines).
+Whenever a bag is recorded, the run's description (:class:`~sava_ros.contract.RunInfo`) goes with it.
+``single_process`` runs the same nodes on one runtime in one process (:mod:`sava_ros.nodes.graph`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import sys
 import tempfile
 from collections.abc import Callable, Mapping
@@ -21,12 +24,19 @@ from typing import Any
 
 import yaml
 
-from sava_ros.contract import Mode
+from sava_ros.contract import Mode, RunInfo
 from sava_ros.errors import GraphError
 from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
 from sava_ros.models.params import PlantParams, to_dict
-from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
+from sava_ros.runconfig import (
+    ControllerRunConfig,
+    PlantRunConfig,
+    RealtimeOptions,
+    RecorderRunConfig,
+    RoadRunConfig,
+)
+from sava_ros.sim.loops import PlantSummary
 
 #: Node names as the nodes name themselves (the params-file sections).
 NODE_NAMES = {"plant": "sava_plant", "controller": "sava_controller", "road": "sava_road", "recorder": "sava_recorder"}
@@ -51,22 +61,125 @@ class GraphConfig:
     def mode(self) -> Mode:
         return self.plant.mode
 
+    def run_info(self) -> RunInfo:
+        """The description recorded with the bag of this run."""
+        return RunInfo(
+            params=self.params,
+            controller=self.controller.controller,
+            case=self.controller.case,
+            road=self.road.road,
+            speed_kmh=self.road.speed_kmh,
+            seed=self.road.seed,
+            mode=self.mode,
+            duration=self.plant.duration,
+        )
+
+
+@dataclass(frozen=True)
+class NodeSummary:
+    """One node's run summary, as it wrote it at its end (``sava_ros.nodes.runtime``)."""
+
+    node: str
+    ending: str  # "finished", "signal SIGINT", "error"
+    cpu_s: float  # CPU time of the whole process (DDS threads included)
+    wall_s: float
+    sent: dict[str, int]  # messages published, per topic
+    taken: dict[str, int]  # messages taken by the loop, per topic
+    tick: dict[str, Any] | None  # tick count, missed deadlines, wake-up lateness (periodic nodes)
+    runtime: dict[str, Any]
+    report: dict[str, Any]
+
+    @classmethod
+    def load(cls, path: Path) -> NodeSummary:
+        doc = json.loads(path.read_text())
+        rt = doc["runtime"]
+        return cls(
+            node=doc["node"],
+            ending=doc["ending"],
+            cpu_s=float(rt["cpu_s"]),
+            wall_s=float(rt["wall_s"]),
+            sent=dict(doc["sent"]),
+            taken=dict(doc["taken"]),
+            tick=doc.get("tick"),
+            runtime=rt,
+            report=dict(doc["report"]),
+        )
+
+
+@dataclass(frozen=True)
+class GraphRun:
+    """What a graph run did: the plant's figures, every node's summary, the DDS domain it ran in."""
+
+    plant: PlantSummary
+    nodes: dict[str, NodeSummary]
+    domain_id: int
+    bag: str | None = None
+
+    def cpu_per_period_us(self) -> dict[str, float]:
+        """Each node's process CPU time per control period [us] (at 1 kHz on 2 cores the budget is 2000 us)."""
+        steps = max(1, self.plant.steps)
+        return {name: round(1e6 * n.cpu_s / steps, 1) for name, n in self.nodes.items()}
+
+    def unrecorded(self) -> dict[str, int]:
+        """Per topic: messages the nodes sent that the recorder did not record (empty: nothing lost)."""
+        rec = self.nodes.get("recorder")
+        if rec is None:
+            return {}
+        recorded: dict[str, int] = rec.report.get("recorded", {})
+        sent: dict[str, int] = {}
+        for name, n in self.nodes.items():
+            if name != "recorder":
+                for topic, count in n.sent.items():
+                    sent[topic] = sent.get(topic, 0) + count
+        return {t: c - recorded.get(t, 0) for t, c in sent.items() if c > recorded.get(t, 0)}
+
+
+def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
+    """``sava graph --rt``: real-time hygiene for every node (docs/ros_runtime.md has the measured effect).
+
+    The control loop (plant and controller, which run one after the other each period) gets the last CPU
+    this process may use and SCHED_FIFO (plant 80, controller 79); road (70) and recorder (no FIFO: its
+    bursts must not starve anyone) get the first CPU; all lock their memory and freeze the garbage
+    collector. On a single CPU everyone shares it."""
+    cpus = sorted(os.sched_getaffinity(0))
+    loop_cpu, side_cpu = (cpus[-1],), (cpus[0],)
+
+    def rt(run: Any, cpu: tuple[int, ...], priority: int) -> Any:
+        return dataclasses.replace(
+            run, rt=RealtimeOptions(cpus=cpu, priority=priority, lock_memory=True, freeze_gc=True)
+        )
+
+    return dataclasses.replace(
+        cfg,
+        plant=rt(cfg.plant, loop_cpu, 80),
+        controller=rt(cfg.controller, loop_cpu, 79),
+        road=rt(cfg.road, side_cpu, 70),
+        recorder=rt(cfg.recorder, side_cpu, 0) if cfg.recorder is not None else None,
+    )
+
 
 def _flat(obj: Any) -> dict[str, Any]:
-    """Parameters of a dataclass; empty lists are left out (ROS cannot type them: the default applies)."""
-    out: dict[str, Any] = {}
-    for key, value in to_dict(obj).items():
-        if isinstance(value, tuple | list):
-            if not value:
-                continue
-            value = list(value)
-        out[key] = value
-    return out
+    """Parameters of a dataclass; empty lists are left out at any depth (ROS cannot type them: the default
+    applies)."""
+
+    def clean(d: dict[str, Any]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for key, value in d.items():
+            if isinstance(value, dict):
+                value = clean(value)
+            elif isinstance(value, tuple | list):
+                if not value:
+                    continue
+                value = list(value)
+            out[key] = value
+        return out
+
+    return clean(to_dict(obj))
 
 
-def params_document(cfg: GraphConfig) -> dict[str, Any]:
-    """The ``--params-file`` content: physical parameters for every node, run options per node."""
-    lockstep = cfg.mode is Mode.LOCKSTEP
+def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[str, Any]:
+    """The ``--params-file`` content: physical parameters for every node, run options per node (and, with
+    ``summary_dir``, where each node writes its run summary)."""
     doc: dict[str, Any] = {"/**": {"ros__parameters": {**_flat(cfg.params)}}}
     plant, controller, road = cfg.plant, cfg.controller, cfg.road
     if cfg.recorder is not None:  # nothing starts before the recorder listens too, so the bag misses nothing
@@ -75,16 +188,18 @@ def params_document(cfg: GraphConfig) -> dict[str, Any]:
         road = dataclasses.replace(road, min_subscribers=max(road.min_subscribers, 2))
     sections: dict[str, Any] = {"plant": plant, "controller": controller, "road": road}
     if cfg.recorder is not None:
-        sections["recorder"] = cfg.recorder
+        recorder = cfg.recorder
+        if not recorder.run_info:  # every bag the runner records carries its run's description
+            recorder = dataclasses.replace(recorder, run_info=cfg.run_info().to_json())
+        sections["recorder"] = recorder
     for key, run in sections.items():
-        values = _flat(run)
-        if key != "plant":
-            values["use_sim_time"] = lockstep  # the plant owns /clock; everyone else follows it
-        doc[f"/{NODE_NAMES[key]}"] = {"ros__parameters": values}
+        if summary_dir is not None:
+            run = dataclasses.replace(run, summary_path=str(summary_dir / f"{key}.json"))
+        doc[f"/{NODE_NAMES[key]}"] = {"ros__parameters": _flat(run)}
     return doc
 
 
-def write_params_file(cfg: GraphConfig, path: Path) -> Path:
+def write_params_file(cfg: GraphConfig, path: Path, summary_dir: Path | None = None) -> Path:
     def plain(o: Any) -> Any:
         if isinstance(o, dict):
             return {k: plain(v) for k, v in o.items()}
@@ -92,16 +207,22 @@ def write_params_file(cfg: GraphConfig, path: Path) -> Path:
             return [plain(v) for v in o]
         return o.value if isinstance(o, Enum) else o
 
-    path.write_text(yaml.safe_dump(plain(params_document(cfg)), sort_keys=False))
+    path.write_text(yaml.safe_dump(plain(params_document(cfg, summary_dir)), sort_keys=False))
     return path
 
 
-def parse_summary(lines: list[str]) -> dict[str, Any]:
-    """The plant's final ``summary {json}`` log line."""
-    for line in reversed(lines):
-        if "summary {" in line:
-            return dict(json.loads(line[line.index("summary {") + len("summary ") :]))
-    raise GraphError("the plant ended without its summary line; see its log above")
+def read_summaries(summary_dir: Path, names: list[str]) -> dict[str, NodeSummary]:
+    """The summaries the nodes wrote; GraphError naming a node whose summary is missing or unreadable."""
+    out: dict[str, NodeSummary] = {}
+    for name in names:
+        path = summary_dir / f"{name}.json"
+        try:
+            out[name] = NodeSummary.load(path)
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise GraphError(
+                f"node '{name}' ended without a readable run summary ({path.name}: {err}); see its log above"
+            ) from err
+    return out
 
 
 def node_order(cfg: GraphConfig) -> list[str]:
@@ -115,13 +236,14 @@ def run_graph(
     sink: Callable[[str], None] | None = None,
     env: Mapping[str, str] | None = None,
     single_process: bool = False,
-) -> dict[str, Any]:
-    """Run the graph to completion; return the plant's summary. Raises GraphError when a node dies."""
+) -> GraphRun:
+    """Run the graph to completion. Raises GraphError when a node dies or ends without its summary."""
     if cfg.recorder is not None and Path(cfg.recorder.path).exists() and any(Path(cfg.recorder.path).iterdir()):
         raise GraphError(f"bag directory {cfg.recorder.path} exists and is not empty; choose a new --bag name")
     timeout = START_ALLOWANCE_S + (LOCKSTEP_WALL_PER_SIM_S if cfg.mode is Mode.LOCKSTEP else 1.5) * cfg.plant.duration
     with tempfile.TemporaryDirectory(prefix="sava_graph_") as tmp, allocate_domain() as lease:
-        params_file = write_params_file(cfg, Path(tmp) / "params.yaml")
+        summary_dir = Path(tmp)
+        params_file = write_params_file(cfg, summary_dir / "params.yaml", summary_dir)
         child_env = lease.env(env)
         if single_process:
             argv = (sys.executable, "-m", "sava_ros.nodes.graph", str(params_file), *node_order(cfg))
@@ -133,8 +255,6 @@ def run_graph(
             ]
         with Launcher(specs, env=child_env, sink=sink) as graph:
             graph.wait(timeout=timeout)
-            finisher = "graph" if single_process else "plant"
-            summary = parse_summary(graph.tail(finisher))
         codes = graph.returncodes
         bad = {k: v for k, v in codes.items() if v not in (0, -2)}  # -2: stopped by our SIGINT
         if bad:
@@ -142,8 +262,11 @@ def run_graph(
                 "nodes ended with errors after the run:\n"
                 + "\n".join(_ending(name, rc, name in graph.killed, graph.tail(name)) for name, rc in bad.items())
             )
-    summary["domain_id"] = lease.domain_id
-    return summary
+        nodes = read_summaries(summary_dir, node_order(cfg))
+    plant = PlantSummary.from_dict(nodes["plant"].report)
+    return GraphRun(
+        plant=plant, nodes=nodes, domain_id=lease.domain_id, bag=cfg.recorder.path if cfg.recorder is not None else None
+    )
 
 
 def _ending(name: str, rc: int, killed: bool, tail: list[str]) -> str:

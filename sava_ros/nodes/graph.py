@@ -1,26 +1,28 @@
-"""The whole graph in one process (``sava graph --single-process``): the same node classes, one executor.
+"""The whole graph in one process (``sava graph --single-process``): the same node classes on one runtime.
 
-Usage: ``python -m sava_ros.nodes.graph PARAMS_FILE road controller plant [recorder]``. The plant ends
-the run; every node is then destroyed, which closes the recorder's bag.
+What a ROS component container does: every node keeps its own name, parameters and topics, and one
+:class:`~sava_ros.nodes.runtime.Runtime` loop serves them all (one wait set over every node's inputs), so a
+lockstep message goes from one node to the next without leaving the process. For batch lockstep runs;
+separate processes stay the default for hardware in the loop.
+
+Usage: ``python -m sava_ros.nodes.graph PARAMS_FILE road controller plant [recorder]``. The plant ends the
+run; every node writes its summary (``summary_path``) and the recorder closes its bag.
 """
 
 from __future__ import annotations
 
-import json
 import sys
+from collections.abc import Callable
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from sava_ros.errors import SavaError
 from sava_ros.nodes.controller import ControllerNode
 from sava_ros.nodes.plant import PlantNode
 from sava_ros.nodes.recorder import RecorderNode
 from sava_ros.nodes.road import RoadNode
-from sava_ros.nodes.runtime import enable_stack_dumps, teardown
+from sava_ros.nodes.runtime import run_nodes
 
-CLASSES: dict[str, type[Node]] = {
+CLASSES: dict[str, Callable[[list[str] | None], Node]] = {
     "road": RoadNode,
     "controller": ControllerNode,
     "plant": PlantNode,
@@ -31,29 +33,13 @@ CLASSES: dict[str, type[Node]] = {
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     params_file, names = args[0], args[1:]
-    enable_stack_dumps()
-    rclpy.init(args=["--ros-args", "--params-file", params_file])
-    nodes: list[Node] = []
-    code = 0
-    exe = SingleThreadedExecutor()
-    try:
-        for name in sorted(names, key=lambda n: n != "recorder"):
-            nodes.append(CLASSES[name]())
-            exe.add_node(nodes[-1])
-        exe.spin()
-    except SystemExit:  # the plant finished
-        pass
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SavaError as err:
-        print(f"[ERROR] [sava_graph]: {err}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        plant = next((n for n in nodes if isinstance(n, PlantNode)), None)
-        if plant is not None and plant.loop.done:
-            print("summary " + json.dumps(plant.report()[2], sort_keys=True), flush=True)
-        code = teardown(exe, list(reversed(nodes)), code=code, name="sava_graph")
-    return code
+    unknown = [n for n in names if n not in CLASSES]
+    if not names or unknown:
+        print(f"[ERROR] [sava_graph]: unknown node(s) {unknown or names}; use {', '.join(CLASSES)}", file=sys.stderr)
+        return 2
+    # the recorder first, so that it subscribes before anyone publishes
+    order = sorted(names, key=lambda n: n != "recorder")
+    return run_nodes([CLASSES[n] for n in order], ["--ros-args", "--params-file", params_file], name="sava_graph")
 
 
 if __name__ == "__main__":

@@ -1,50 +1,60 @@
 """``sava-plant``: integrates TEST 1 or TEST 2 with the core's stepping function and publishes the state.
 
-Lockstep: owns /clock; publishes the state of period k and steps when it holds the road sample and the
-valve command stamped t_k (peers must be connected first). Realtime: steps on a wall-clock timer with the
-latest command (zero-order hold) and road sample. Every command passes the safety layer. The logic is
-:class:`sava_ros.sim.loops.PlantLoop`; this node only moves messages.
+Lockstep: publishes the state of period k (stamp t_k) once it holds the road sample of t_k, and steps
+when the valve command stamped t_k arrives (every waking input: road, command, e-stop); /clock every
+``CLOCK_EVERY`` periods paces the road node. Realtime: a tick on absolute deadlines at the control rate
+takes the newest road sample and command (polled inputs), steps, publishes the state stamped with the
+system clock. Every command passes the safety layer. The logic is :class:`sava_ros.sim.loops.PlantLoop`;
+this node moves bytes between it and the topics (``JointStateCodec``, no message objects per step).
 """
 
 from __future__ import annotations
 
-import json
-import sys
 import time
+from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.duration import Duration
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
-
-from sava_ros.contract import DIAGNOSTICS, ESTOP, ROAD, STATE, VALVE_CMD, Mode, input_qos, s_from_ns, unpack_road
-from sava_ros.errors import GraphError
-from sava_ros.models.params import PlantParams
-from sava_ros.nodes.messages import diagnostics, from_msg, to_msg
-from sava_ros.nodes.runtime import (
-    clock_msg,
-    create_clock_publisher,
-    declare_dataclass_parameters,
-    qos_profile,
-    read_dataclass_parameters,
+from sava_ros.bag.cdr import JointStateCodec, decode_bool, decode_joint_state, encode_clock
+from sava_ros.contract import (
+    CLOCK,
+    CLOCK_EVERY,
+    DIAGNOSTICS,
+    ESTOP,
+    ROAD,
+    ROAD_ENTRY,
+    STATE,
+    VALVE_CMD,
+    VALVE_ENTRIES,
+    JointArrays,
+    Mode,
+    StateWriter,
+    input_qos,
+    s_from_ns,
+    state_names,
 )
+from sava_ros.errors import GraphError
+from sava_ros.models.layout import layout_for
+from sava_ros.models.params import PlantParams
+from sava_ros.nodes.messages import diagnostics
+from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
+from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.runconfig import PlantRunConfig
+from sava_ros.plant.step import Plant
 from sava_ros.sim.loops import PlantLoop
 
 #: Lockstep: how long the plant waits for a period's road sample before it repeats the /clock tick.
 CLOCK_RESEND_S = 0.1
-#: At the end of a run, how long the plant waits for its subscribers to acknowledge every message.
-ACK_TIMEOUT_S = 2.0
+#: How often the plant looks whether its peers are connected before the run starts [s].
+START_CHECK_S = 0.02
 
 
-class PlantNode(Node):
+class PlantNode(LoopNode):
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_plant")
         declare_dataclass_parameters(self, PlantParams)
         declare_dataclass_parameters(self, PlantRunConfig)
         params: PlantParams = read_dataclass_parameters(self, PlantParams)
         self.cfg: PlantRunConfig = read_dataclass_parameters(self, PlantRunConfig)
+        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
         self.loop = PlantLoop(
             params,
             mode=self.cfg.mode,
@@ -53,32 +63,47 @@ class PlantNode(Node):
             road_timeout=self.cfg.road_timeout,
         )
         self.lockstep = self.cfg.mode is Mode.LOCKSTEP
-        self.state_pub = self.create_publisher(JointState, STATE.name, qos_profile(STATE.qos))
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
-        self.clock_pub = create_clock_publisher(self) if self.lockstep else None
+        names = state_names(layout_for(params.model))
+        self.state_codec = JointStateCodec(names, len(names), len(names), len(names))
+        self.writer = StateWriter(params, self.state_codec.position, self.state_codec.velocity, self.state_codec.effort)
+        self.cmd_codec = JointStateCodec(VALVE_ENTRIES, 2, 0, 0)
+        self.loop.write_state(self.writer)  # load the compiled kernels now, not in the first period
+        warm = Plant(params)
+        warm.advance(self.loop.guard.failsafe, (0.0, 0.0))
+        self.road_codec = JointStateCodec((ROAD_ENTRY,), 1, 1, 0)
+        self.state_pub = self.add_publisher(STATE)
+        self.diag_pub = self.add_publisher(DIAGNOSTICS)
+        self.clock_pub = self.add_publisher(CLOCK) if self.lockstep else None
         rt = not self.lockstep
-        self.create_subscription(JointState, ROAD.name, self._on_road, qos_profile(input_qos(ROAD, realtime=rt)))
-        self.create_subscription(
-            JointState, VALVE_CMD.name, self._on_command, qos_profile(input_qos(VALVE_CMD, realtime=rt))
+        wake = self.lockstep  # realtime: the tick reads the newest of each, it does not wake per message
+        self.road_in = self.add_input(
+            ROAD, self._on_road if wake else None, qos=input_qos(ROAD, realtime=rt), wake=wake
         )
-        self.create_subscription(Bool, ESTOP.name, self._on_estop, qos_profile(ESTOP.qos))
-        self.create_timer(self.cfg.diagnostics_period, self._publish_diagnostics)
-        self._created, self._started, self._finished, self._sent = time.monotonic(), None, None, 0.0
+        self.cmd_in = self.add_input(
+            VALVE_CMD, self._on_command if wake else None, qos=input_qos(VALVE_CMD, realtime=rt), wake=wake
+        )
+        self.estop_in = self.add_input(ESTOP, self._on_estop if wake else None, wake=wake)
+        self.every(self.cfg.diagnostics_period, self._publish_diagnostics)
+        self._created, self._started, self._finished = time.monotonic(), None, None
         self._state_due = False
-        self._start_timer = self.create_timer(0.02, self._try_start)
+        self._sent = 0.0
+        self._waiting_road_since = 0.0
+        self._t0_ns = 0
+        self.every(START_CHECK_S, self._try_start, first_in_s=0.0)
         self.get_logger().info(
             f"{params.model.value} plant, {self.cfg.mode.value}, {self.loop.n_steps} steps; waiting for peers"
         )
 
-    def _now_s(self) -> float:
-        return self.loop.t if self.lockstep else s_from_ns(self.get_clock().now().nanoseconds)
+    # ---------------------------------------------------------------------------------- start
 
     def _try_start(self) -> None:
+        if self._started is not None:
+            return
         ready = (
-            self.state_pub.get_subscription_count() >= max(1, self.cfg.min_state_subscribers)
+            self.state_pub.subscribers() >= max(1, self.cfg.min_state_subscribers)
             and self.count_publishers(VALVE_CMD.name) >= 1
             and self.count_publishers(ROAD.name) >= 1
-            and (self.clock_pub is None or self.clock_pub.get_subscription_count() >= 1)
+            and (self.clock_pub is None or self.clock_pub.subscribers() >= 1)
         )
         if not ready:
             if time.monotonic() - self._created > self.cfg.start_timeout:
@@ -87,93 +112,145 @@ class PlantNode(Node):
                     "plant needs the road and controller nodes and min_state_subscribers subscribers"
                 )
             return
-        self._start_timer.cancel()
         self._started = time.monotonic()
         self.get_logger().info("peers connected: running")
         if self.lockstep:
             self._publish_period()
-            self.create_timer(CLOCK_RESEND_S, self._resend_clock)
+            self.every(CLOCK_RESEND_S, self._resend_clock)
         else:
-            self._t0_ns = self.get_clock().now().nanoseconds
-            self.create_timer(self.loop.params.integration.dt, self._on_tick)
+            self._t0_ns = time.time_ns()
+            self.start_tick(self.loop.params.integration.control_rate_hz, self._on_tick)
+
+    # ------------------------------------------------------------------------------- lockstep
 
     def _publish_period(self) -> None:
-        self.clock_pub.publish(clock_msg(self.loop.t_ns))  # type: ignore[union-attr]
+        if self.loop.counters.steps % CLOCK_EVERY == 0:
+            self.clock_pub.publish_raw(encode_clock(self.loop.t_ns))  # type: ignore[union-attr]
         self._state_due = True
+        self._waiting_road_since = time.monotonic()
         self._publish_state_when_road_is_in()
 
     def _resend_clock(self) -> None:
         """Waiting for the road sample of this period for a while: the road node may have matched /clock
-        after the tick went out (another sim-time subscriber satisfied the start check), so tick again.
-        The road node publishes only samples it has not sent yet, so a repeated tick is harmless."""
-        if self._state_due and not self.loop.done:
-            self.clock_pub.publish(clock_msg(self.loop.t_ns))  # type: ignore[union-attr]
+        after the tick went out, so tick again (it publishes only samples it has not sent yet)."""
+        if self._state_due and not self.loop.done and time.monotonic() - self._waiting_road_since > CLOCK_RESEND_S:
+            self.clock_pub.publish_raw(encode_clock(self.loop.t_ns))  # type: ignore[union-attr]
 
     def _publish_state_when_road_is_in(self) -> None:
         if self._state_due and self.loop.has_road():
             self._state_due = False
+            self.loop.write_state(self.writer)
             self._sent = time.perf_counter()
-            self.state_pub.publish(to_msg(self.loop.state_message()))
+            self.state_pub.publish_raw(self.state_codec.encode(self.loop.t_ns))
 
     def _try_step(self) -> None:
-        if self.lockstep and self.loop.ready():
+        if self.loop.ready():
             self.loop.step()
-            self._finish() if self.loop.done else self._publish_period()
+            if self.loop.done:
+                self._end()
+            else:
+                self._publish_period()
 
-    def _on_tick(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
-        self.loop.realtime_tick(s_from_ns(now_ns - self._t0_ns), s_from_ns(now_ns))
-        self.state_pub.publish(to_msg(self.loop.state_message(now_ns)))
-        if self.loop.done:
-            self._finish()
-
-    def _on_road(self, msg: JointState) -> None:
-        arrays = from_msg(msg)
-        try:
-            self.loop.offer_road(arrays.stamp_ns, unpack_road(arrays), self._now_s())
-        except ValueError:
-            self.get_logger().warn("road message without a 'road' entry ignored", throttle_duration_sec=1.0)
-        if self.lockstep:
-            self._publish_state_when_road_is_in()
+    def _on_road(self, data: bytes, _info: dict[str, int]) -> None:
+        self._offer_road(data)
+        self._publish_state_when_road_is_in()
         self._try_step()
 
-    def _on_command(self, msg: JointState) -> None:
-        arrays = from_msg(msg)
-        latency = time.perf_counter() - self._sent if self.lockstep else None
-        if not self.loop.offer_command(arrays, self._now_s(), latency_s=latency):
-            reason = self.loop.guard_status(self._now_s()).last_reason
+    def _on_command(self, data: bytes, _info: dict[str, int]) -> None:
+        self._offer_command(data, self.loop.t, latency_s=time.perf_counter() - self._sent)
+        self._try_step()
+
+    def _on_estop(self, data: bytes, _info: dict[str, int]) -> None:
+        active = decode_bool(data)
+        self.loop.guard.estop(active)
+        self.get_logger().warn(f"emergency stop {'ACTIVE: valves fail-safe' if active else 'released'}")
+
+    # ------------------------------------------------------------------------------- realtime
+
+    def _on_tick(self, _deadline_ns: int) -> None:
+        now_ns = time.time_ns()  # the ROS system clock: stamps, the guard's clock and the peers' clocks agree
+        now_s = s_from_ns(now_ns)
+        if (road := self.road_in.latest()) is not None:
+            self._offer_road(road[0], now_s)
+        for data, _info in self.estop_in.take_all():
+            self._on_estop(data, _info)
+        for data, info in self.cmd_in.take_all():
+            received = info.get("received_timestamp", 0)
+            self._offer_command(data, now_s, received_ns=received or None)
+        self.loop.check_answered()
+        self.loop.realtime_tick(s_from_ns(now_ns - self._t0_ns), now_s)
+        self.loop.write_state(self.writer)
+        self.state_pub.publish_raw(self.state_codec.encode(now_ns))
+        self.loop.state_published(now_ns)
+        if self.loop.done:
+            self._end()
+
+    # ------------------------------------------------------------------------------- messages
+
+    def _offer_road(self, data: bytes, now_s: float | None = None) -> None:
+        stamp = self.road_codec.decode(data)
+        if stamp is not None:
+            self.loop.offer_road(stamp, (float(self.road_codec.position[0]), float(self.road_codec.velocity[0])), now_s)
+            return
+        try:
+            m = decode_joint_state(data)
+            k = m.names.index(ROAD_ENTRY)
+            self.loop.offer_road(m.stamp_ns, (float(m.position[k]), float(m.velocity[k])), now_s)
+        except (ValueError, IndexError):
+            self.get_logger().warn(
+                "road message without a 'road' position and velocity ignored", throttle_duration_sec=1.0
+            )
+
+    def _offer_command(
+        self, data: bytes, now_s: float, *, latency_s: float | None = None, received_ns: int | None = None
+    ) -> None:
+        stamp = self.cmd_codec.decode(data)
+        if stamp is not None:
+            if received_ns is not None:
+                latency_s = s_from_ns(received_ns - stamp)
+            ok = self.loop.offer_areas(self.cmd_codec.position.copy(), stamp, now_s, latency_s=latency_s)
+        else:  # another layout (entries in another order, extra entries): matched by name, or rejected
+            try:
+                m = decode_joint_state(data)
+            except ValueError:
+                self.get_logger().warn("undecodable valve command ignored", throttle_duration_sec=1.0)
+                return
+            if received_ns is not None:
+                latency_s = s_from_ns(received_ns - m.stamp_ns)
+            arrays = JointArrays(m.names, m.position, m.velocity, m.effort, m.stamp_ns)
+            ok = self.loop.offer_command(arrays, now_s, latency_s=latency_s)
+        if not ok:
+            reason = self.loop.guard_status(now_s).last_reason
             self.get_logger().warn(
                 f"valve command not applied: {reason or 'stamped for another period'}", throttle_duration_sec=1.0
             )
-        self._try_step()
 
-    def _on_estop(self, msg: Bool) -> None:
-        self.loop.guard.estop(msg.data)
-        self.get_logger().warn(f"emergency stop {'ACTIVE: valves fail-safe' if msg.data else 'released'}")
+    # ----------------------------------------------------------------------------- reporting
 
-    def report(self) -> tuple[str, str, dict[str, object]]:
+    def _now_s(self) -> float:
+        return self.loop.t if self.lockstep else s_from_ns(time.time_ns())
+
+    def _report(self) -> tuple[str, str, dict[str, object]]:
         wall = ((self._finished or time.monotonic()) - self._started) if self._started else 0.0
-        return self.loop.report(self._now_s(), wall, started=self._started is not None)
+        level, message, values = self.loop.report(self._now_s(), wall, started=self._started is not None)
+        if self.schedule is not None:
+            values.update(self.schedule.diagnostics())
+        return level, message, values
+
+    def report(self) -> dict[str, Any]:
+        return dict(self._report()[2])
 
     def _publish_diagnostics(self) -> None:
-        level, message, values = self.report()
-        self.diag_pub.publish(diagnostics(self.get_clock().now().nanoseconds, "sava/plant", level, message, values))
+        level, message, values = self._report()
+        self.diag_pub.publish(diagnostics(time.time_ns(), "sava/plant", level, message, values))
 
-    def _finish(self) -> None:
+    def _end(self) -> None:
         self._finished = time.monotonic()
         self._publish_diagnostics()
-        for pub in (self.state_pub, self.clock_pub, self.diag_pub):  # every subscriber has every message
-            if pub is not None:
-                pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
-        self.get_logger().info("summary " + json.dumps(self.report()[2], sort_keys=True))
-        raise SystemExit(0)
+        self.finish()
 
 
-def main(args: list[str] | None = None) -> None:
-    from sava_ros.nodes.runtime import run_node
-
-    sys.exit(run_node(PlantNode, args))
-
+main = main_for(PlantNode)
 
 if __name__ == "__main__":
     main()

@@ -31,6 +31,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from sava_ros.bag import Bag, BagMessage, open_bag
@@ -38,9 +39,8 @@ from sava_ros.bag.reader import problems_error
 from sava_ros.contract import CLOCK, NS_PER_S, STATE, VALVE_CMD, QosSpec, unpack_command
 from sava_ros.errors import GraphError, ParameterError
 from sava_ros.models.params import PlantParams
-from sava_ros.nodes.messages import from_msg
-from sava_ros.nodes.recorder import message_class
-from sava_ros.nodes.runtime import clock_msg, create_clock_publisher, qos_profile
+from sava_ros.nodes.messages import clock_msg, from_msg, qos_profile
+from sava_ros.nodes.runtime import message_class
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RoadRunConfig
 
 #: Longest wait at the end of a playback for the subscribers to acknowledge the last messages [s].
@@ -151,7 +151,9 @@ class Player:
                 continue
             qos = qos_profile(qos_from_offered(known[name].offered_qos_profiles))
             self.publishers[name] = node.create_publisher(cls, name, qos)
-        self.clock_pub = create_clock_publisher(node) if options.clock_hz > 0 else None
+        self.clock_pub = (
+            node.create_publisher(Clock, CLOCK.name, qos_profile(CLOCK.qos)) if options.clock_hz > 0 else None
+        )
 
     def wait_for_subscribers(self, spin: Callable[[], None] | None = None) -> None:
         """Block until every publisher has ``wait_for_subscribers`` matched subscriptions (GraphError after

@@ -1,43 +1,38 @@
 """``sava-recorder``: records the graph's traffic into a rosbag2-compatible MCAP bag (``sava_ros.bag``).
 
-Raw (serialized) subscriptions: nothing is decoded on the hot path; the bytes go to the writer with
-log time = receive time and publish time = send time, both from the middleware. The contract's topics
-are subscribed at start (so the first message is not lost); other topics of a known type are picked up
-by discovery when they match ``regex`` (or when no topic list is given). Ctrl-C / SIGTERM close the bag
-with its summary, index and metadata.yaml.
+Raw (serialized) inputs on the node runtime: nothing is decoded on the hot path; the bytes go to the
+writer with log time = receive time and publish time = send time, both from the middleware. The loop
+takes every message waiting on each topic per wake-up, so a burst costs one wait. The contract's topics
+are subscribed at start (so the first message is not lost); other topics of a known type are picked up by
+discovery when they match ``regex`` (or when no topic list is given). SIGINT / SIGTERM: the recorder keeps
+taking until its inputs are idle (``DRAIN_IDLE_S``), then closes the bag with its summary, index and
+metadata.yaml.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import re
-import signal
 import sys
-import threading
-import time
 from typing import Any
-
-from rclpy.node import Node
 
 from sava_ros.bag import BagWriter
 from sava_ros.bag.errors import BagSchemaError, BagWriteError
 from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec
-from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters
+from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
+from sava_ros.nodes.runtime import LoopNode, main_for, message_class
 from sava_ros.runconfig import RecorderRunConfig
 
 
-def message_class(type_name: str) -> Any:
-    """``pkg/msg/Type`` -> the generated Python class."""
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+class RecorderNode(LoopNode):
+    drains_on_stop = True
 
-
-class RecorderNode(Node):
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_recorder")
         declare_dataclass_parameters(self, RecorderRunConfig)
         self.cfg: RecorderRunConfig = read_dataclass_parameters(self, RecorderRunConfig)
+        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
+
         mb = self.cfg.split_size_mb
         self.writer = BagWriter(
             self.cfg.path,
@@ -58,7 +53,7 @@ class RecorderNode(Node):
             if topic is not None:
                 self._record(name, topic.type, topic.qos)
         self._discover_all = not self.cfg.topics
-        self.create_timer(self.cfg.discovery_period, self._discover)
+        self.every(self.cfg.discovery_period, self._discover)
         self.get_logger().info(f"recording {len(self.counts)} topics to {self.cfg.path}")
 
     def _record(self, name: str, type_name: str, qos: QosSpec) -> None:
@@ -73,19 +68,19 @@ class RecorderNode(Node):
             return
         self.counts[name] = 0
 
-        def on_message(data: bytes, info: dict[str, Any], topic: str = name) -> None:
+        def on_message(data: bytes, info: dict[str, int], topic: str = name) -> None:
             try:
                 self.writer.write(
                     topic, data, log_time_ns=info["received_timestamp"], publish_time_ns=info["source_timestamp"]
                 )
             except BagWriteError as err:  # disk full, file-size limit: the recording cannot go on
                 self.write_failed = err
-                raise
+                raise BagWriteError(_describe_write_error(err, self)) from err
             self.counts[topic] += 1
             self.total += 1
 
         deep = dataclasses.replace(qos, history="keep_last", depth=max(qos.depth, RECORDER_DEPTH))
-        self.create_subscription(cls, name, on_message, qos_profile(deep), raw=True)
+        self.add_input(name, on_message, qos=deep, msg_type=cls)
 
     def _discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
@@ -113,6 +108,13 @@ class RecorderNode(Node):
         finally:
             super().destroy_node()
 
+    def report(self) -> dict[str, Any]:
+        return {
+            "recorded": {k: v for k, v in self.counts.items() if v >= 0},
+            "total": self.total,
+            "write_failed": str(self.write_failed) if self.write_failed else "",
+        }
+
     def _log_closed(self) -> None:
         recorded = {k: v for k, v in self.counts.items() if v >= 0}
         line = f"bag {self.cfg.path} closed: {sum(recorded.values())} messages " + ", ".join(
@@ -124,71 +126,14 @@ class RecorderNode(Node):
             print(f"[INFO] [sava_recorder]: {line}", file=sys.stderr, flush=True)
 
 
-#: On Ctrl-C / SIGTERM the recorder keeps taking what is queued until nothing arrived for DRAIN_IDLE_S
-#: (at most DRAIN_MAX_S), so the messages of a finished run that are still in flight reach the bag.
-DRAIN_IDLE_S = 0.3
-DRAIN_MAX_S = 5.0
+def _describe_write_error(err: BagWriteError, node: RecorderNode) -> str:
+    return (
+        f"{err}; recording stopped after {node.total} messages; the bag is readable up to its last complete "
+        f"chunk: free space (or raise the limit), then run `sava bag repair {node.cfg.path}`"
+    )
 
 
-def main(args: list[str] | None = None) -> None:
-    """Like ``run_node``, but with its own signal handling so that the queue is drained before closing."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from sava_ros.errors import SavaError
-    from sava_ros.nodes.runtime import enable_stack_dumps, teardown
-
-    enable_stack_dumps()
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node: RecorderNode | None = None
-    code = 0
-    try:
-        node = RecorderNode(args)
-        exe = SingleThreadedExecutor()
-        exe.add_node(node)
-        while not stop.is_set():
-            exe.spin_once(timeout_sec=0.1)
-        t_stop = idle_since = time.monotonic()
-        while time.monotonic() - idle_since < DRAIN_IDLE_S and time.monotonic() - t_stop < DRAIN_MAX_S:
-            before = node.total
-            exe.spin_once(timeout_sec=0.05)
-            if node.total != before:
-                idle_since = time.monotonic()
-    except SavaError as err:
-        code = _report(err, node)
-    finally:
-        code = teardown(
-            None,
-            [node] if node is not None else [],
-            code=code,
-            name="sava_recorder",
-            report=lambda err: _report(err, node),
-        )  # a failed close: e.g. no room for the summary
-    sys.exit(code)
-
-
-def _report(err: Exception, node: RecorderNode | None) -> int:
-    """One error line (what failed, where, what to do); returns the exit code."""
-    import rclpy
-
-    from sava_ros.nodes.runtime import EXIT_SAVA_ERROR
-
-    line = f"error: {err}"
-    if node is not None and isinstance(err, BagWriteError):
-        line += (
-            f"; recording stopped after {node.total} messages; the bag is readable up to its last complete "
-            f"chunk: free space (or raise the limit), then run `sava bag repair {node.cfg.path}`"
-        )
-    if rclpy.ok():
-        rclpy.logging.get_logger("sava_recorder").error(line)
-    else:
-        print(f"[ERROR] [sava_recorder]: {line}", file=sys.stderr, flush=True)
-    return EXIT_SAVA_ERROR
-
+main = main_for(RecorderNode)
 
 if __name__ == "__main__":
     main()

@@ -1,164 +1,600 @@
-"""The ROS runtime every sava node stands on: QoS, main(), parameters, JointState and clock helpers.
+"""The node runtime every sava node runs on: a fixed-rate loop that owns its wait set.
 
-A node module stays a thin adapter over the pure core: it declares its parameters from the core's
-frozen dataclass (:func:`declare_dataclass_parameters`), reads them back once
-(:func:`read_dataclass_parameters`), builds the core object, and converts messages with
-:func:`joint_state` / :func:`joint_arrays`. Its ``main()`` is ``run_node(MyNode, args)``, which turns a
-:class:`~sava_ros.errors.SavaError` into one log line and exit code 2 instead of a traceback.
+Why not rclpy's executor: ``SingleThreadedExecutor.spin_once`` rebuilds its wait set from every entity of
+every node on each call and runs each message through task and future bookkeeping; on this 2-core
+machine that was about half of a cross-process round trip, and the experimental ``EventsExecutor`` of
+rclpy 7.1 never returns from ``spin()`` on shutdown (docs/ros_runtime.md has the measured comparison).
+The loop here is the rclcpp ``WaitSet`` pattern the ROS 2 real-time guidance recommends (and rclpy's own
+``wait_for_message`` uses): one ``WaitSet`` over the loop's inputs and a stop guard condition,
+``take_message`` on each ready subscription, serialized bytes in and out on the hot path.
 
-Only this package imports rclpy (see ``sava_ros/__init__.py``).
+A node (:class:`LoopNode`) declares, in its constructor:
+
+- inputs (:meth:`LoopNode.add_input`): subscriptions the loop takes from itself. A *waking* input wakes
+  the loop and its handler runs for every message; a *polled* one is read by the node's tick
+  (:meth:`Input.latest`, :meth:`Input.take_all`), so a periodic node wakes once per period, not per message;
+- publishers (:meth:`LoopNode.add_publisher`), which count what they sent (for the run summary and the
+  "every message is in the bag" check);
+- at most one periodic tick (:meth:`LoopNode.start_tick`): slept to absolute deadlines
+  (``clock_nanosleep(TIMER_ABSTIME)``, :mod:`sava_ros.realtime.clock`), its wake-up lateness measured;
+- housekeeping on the wall clock (:meth:`LoopNode.every`): diagnostics, discovery, start-up checks,
+  run right after a tick or a message, never inside one.
+
+The run ends through the runtime: a node calls :meth:`LoopNode.finish` (the plant at the end of the road),
+or SIGINT / SIGTERM arrive. The runtime's own signal handler only records the signal and triggers the
+stop guard condition, so no ``KeyboardInterrupt`` ever lands inside rclpy; every wait of the loop is
+bounded (``MAX_SLEEP_NS``), so the handler, which Python runs in the main thread between two C calls,
+ends the loop within that bound. An exception in a handler ends the loop: a
+:class:`~sava_ros.errors.SavaError` becomes one ``[ERROR]`` line and exit code 2, anything else is a bug
+and keeps its traceback. At the end every node's publishers wait until their reliable subscribers have
+acknowledged everything, each node writes its run summary as JSON to its ``summary_path`` parameter
+(what the graph runner reads: data, not log lines), releases what it owns and ROS is torn down under a
+deadline.
+
+The nodes' parameter (and type description) services are in the same wait set and served by the loop
+between periods, so ``ros2 param get`` works in a real Jazzy install without a second thread competing
+for the GIL. Several nodes can share one runtime in one process (:func:`run_nodes`), as a component
+container does.
 """
 
 from __future__ import annotations
 
-import array
-import dataclasses
-import enum
 import faulthandler
+import json
 import os
+import signal
 import sys
 import threading
-import types
-import typing
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from typing import Any, Literal, Protocol, runtime_checkable
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
 
-import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time as TimeMsg
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import (
-    InvalidParameterTypeException,
-    InvalidParameterValueException,
-    ParameterUninitializedException,
-)
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.callback_groups import CallbackGroup
+from rclpy.duration import Duration
+from rclpy.executors import Executor
+from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from rclpy.signals import SignalHandlerOptions
 
-from sava_ros.contract import CLOCK, NS_PER_S, STACK_DUMP_SIGNAL, QosSpec
-from sava_ros.errors import ParameterError, SavaError
-
-# --------------------------------------------------------------------------------------------- QoS
-
-_RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}
-_DURABILITY = {"volatile": DurabilityPolicy.VOLATILE, "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}
-_HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
-
-
-def qos_profile(spec: QosSpec) -> QoSProfile:
-    """The rclpy profile of a contract :class:`QosSpec` (the contract stays pure data)."""
-    return QoSProfile(
-        reliability=_RELIABILITY[spec.reliability],
-        durability=_DURABILITY[spec.durability],
-        history=_HISTORY[spec.history],
-        depth=spec.depth,
-    )
-
-
-# ------------------------------------------------------------------------------------------ main()
-
-
-#: Executor registry: the name a node's main() may pass to run_node. Only the SingleThreadedExecutor: the
-#: experimental EventsExecutor of this rclpy (7.1.x) never returns from spin() on Ctrl-C, SIGTERM or
-#: rclpy.shutdown() and hangs when a callback raises (measured in docs/ros_runtime.md), so a node run on
-#: it could neither be stopped by the launcher nor exit with a clear error.
-EXECUTORS: dict[str, Callable[[], Executor]] = {"single": SingleThreadedExecutor}
-
-NodeFactory = Callable[[list[str] | None], Node]
+from sava_ros.contract import STACK_DUMP_SIGNAL, QosSpec, Topic
+from sava_ros.errors import SavaError
+from sava_ros.nodes.messages import qos_profile
+from sava_ros.nodes.params import error_line
+from sava_ros.realtime.clock import Schedule, monotonic_ns, sleep_until_ns
+from sava_ros.realtime.hygiene import HygieneReport, apply_hygiene, collect_garbage
 
 #: Exit code of a node stopped by a SavaError (the same code the ``sava`` CLI uses).
 EXIT_SAVA_ERROR = 2
+#: Exit code of an unexpected exception (a bug: its traceback is printed).
+EXIT_BUG = 1
+#: Longest a sleeping loop goes without looking at its stop flag [ns] (a signal does not interrupt a sleep:
+#: the runtime's handler runs between two C calls of the main thread).
+MAX_SLEEP_NS = 50_000_000
+#: Deadlines closer than this are slept to with clock_nanosleep, farther ones waited for on the wait set.
+FINE_SLEEP_NS = 2_000_000
+#: At the end of a run, how long each publisher waits for its subscribers to acknowledge everything [s].
+ACK_TIMEOUT_S = 2.0
+#: On SIGINT / SIGTERM a node that drains (the recorder) keeps taking until nothing arrived for this long [s]
+#: (at most DRAIN_MAX_S), so the messages of a finished run still in flight are kept.
+DRAIN_IDLE_S = 0.3
+DRAIN_MAX_S = 5.0
+#: The ROS/DDS teardown of a finished node gets this long before the process exits without it [s].
+TEARDOWN_TIMEOUT_S = 2.0
+
+Handler = Callable[[Any, dict[str, int]], None]
 
 
-def _error_line(err: SavaError) -> str:
-    if isinstance(err, ParameterError):
-        return (
-            f"bad parameter {err}; fix it with '--ros-args -p {err.field}:=VALUE' or a --params-file, "
-            "then restart the node"
-        )
-    return f"error: {err}"
+class _LoopCallbackGroup(CallbackGroup):
+    """The callback group of the loop's own inputs: no executor may ever take from them."""
 
+    def can_execute(self, entity: Any) -> bool:
+        return False
 
-def run_node(
-    factory: NodeFactory,
-    args: list[str] | None = None,
-    *,
-    executor: str = "single",
-    name: str | None = None,
-) -> int:
-    """Run one node to completion: the STYLE.md ``main()`` pattern with clean error exits.
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
 
-    ``factory(args)`` builds the node (a ``Node`` subclass taking ``args`` works as is). A ``SavaError``
-    raised while building or spinning ends the node with one ``[ERROR]`` log line and
-    :data:`EXIT_SAVA_ERROR`, and so does a malformed ``--ros-args`` (bad ``-p``, unreadable
-    ``--params-file``); Ctrl-C, SIGTERM and an external shutdown end it with 0. ``name`` is the logger
-    used when the node could not even be built (default: the factory's name). ``executor`` names an
-    entry of :data:`EXECUTORS`.
-
-    Returns the process exit code: ``sys.exit(run_node(PlantNode, args))``.
-    """
-    log_name = name or getattr(factory, "__name__", "sava_node")
-    enable_stack_dumps()
-    try:
-        rclpy.init(args=args)
-    except _rclpy.RCLError as err:
-        # A malformed -p, a missing or broken --params-file: the user's command line, not a bug. (rcl
-        # itself logs "Failed to parse global arguments" first; that line cannot be suppressed.)
-        reason = str(err).removeprefix("failed to initialize rcl: ").split(", at /")[0]
-        print(f"[ERROR] [{log_name}]: {reason}; fix the --ros-args and restart the node", file=sys.stderr)
-        return EXIT_SAVA_ERROR
-    node: Node | None = None
-    exe: Executor | None = None
-    code = 0
-    try:
-        exe = EXECUTORS[executor]()
-        node = factory(args)
-        exe.add_node(node)
-        exe.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+    def ending_execution(self, entity: Any) -> None:
         pass
-    except SavaError as err:
-        logger = node.get_logger() if node is not None else rclpy.logging.get_logger(log_name)
-        logger.error(_error_line(err))
-        code = EXIT_SAVA_ERROR
-    finally:
-        release_log = rclpy.logging.get_logger(node.get_name() if node is not None else log_name)
-        code = teardown(
-            exe,
-            [node] if node is not None else [],
-            code=code,
-            name=log_name,
-            report=lambda err: release_log.error(_error_line(err)),
+
+
+class Input:
+    """A subscription whose messages the loop takes itself (raw CDR ``bytes`` unless ``raw=False``)."""
+
+    def __init__(
+        self,
+        node: Node,
+        topic: str,
+        msg_type: Any,
+        qos: QosSpec,
+        handler: Handler | None,
+        *,
+        wake: bool,
+        raw: bool,
+        group: CallbackGroup,
+    ) -> None:
+        self.topic = topic
+        self.wake = wake
+        self.handler = handler
+        self.raw = raw
+        self.msg_type = msg_type
+        self.subscription = node.create_subscription(
+            msg_type, topic, _never, qos_profile(qos), raw=raw, callback_group=group
         )
-    return code
+        self._handle = self.subscription.handle
+        self.taken = 0
+
+    def take(self) -> tuple[Any, dict[str, int]] | None:
+        """The next message and its info (``source_timestamp``, ``received_timestamp`` [ns]), or None."""
+        got = self._handle.take_message(self.msg_type, self.raw)
+        if got is not None:
+            self.taken += 1
+        return got
+
+    def take_all(self) -> list[tuple[Any, dict[str, int]]]:
+        out = []
+        while (got := self.take()) is not None:
+            out.append(got)
+        return out
+
+    def latest(self) -> tuple[Any, dict[str, int]] | None:
+        """The newest message waiting (older ones are taken and dropped), or None."""
+        last = None
+        while (got := self.take()) is not None:
+            last = got
+        return last
+
+    def dispatch(self) -> int:
+        """Run the handler for every waiting message; returns how many."""
+        n = 0
+        assert self.handler is not None
+        while (got := self.take()) is not None:
+            self.handler(*got)
+            n += 1
+        return n
+
+
+def _never(_msg: Any) -> None:  # the subscription's own callback: never called (the loop takes, not an executor)
+    raise AssertionError("a loop input was taken by an executor")
+
+
+class CountingPublisher:
+    """A publisher that counts what it sent; :meth:`publish_raw` is the hot path (serialized bytes)."""
+
+    def __init__(self, publisher: Publisher) -> None:
+        self.publisher = publisher
+        self._handle = publisher.handle
+        self.topic = publisher.topic_name
+        self.sent = 0
+
+    def publish_raw(self, data: bytes) -> None:
+        self._handle.publish_raw(data)
+        self.sent += 1
+
+    def publish(self, msg: Any) -> None:
+        self.publisher.publish(msg)
+        self.sent += 1
+
+    def subscribers(self) -> int:
+        return self.publisher.get_subscription_count()
+
+
+@dataclass
+class _Every:
+    period_ns: int
+    fn: Callable[[], None]
+    due_ns: int
+
+
+class LoopNode(Node):
+    """A node run by :class:`Runtime` (see the module doc). Subclasses set up in ``__init__`` and implement
+    handlers, a tick and :meth:`report`; they never spin and never end the process themselves."""
+
+    #: Keep taking the waking inputs after SIGINT/SIGTERM until they are idle (the recorder).
+    drains_on_stop = False
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self._group = _LoopCallbackGroup()
+        self.inputs: list[Input] = []
+        self.publishers_out: list[CountingPublisher] = []
+        self._every: list[_Every] = []
+        self.schedule: Schedule | None = None
+        self._tick: Callable[[int], None] | None = None
+        self.finished = False
+        self.summary_path = ""
+        self.rt_options: dict[str, Any] = {}
+        self._runtime: Runtime | None = None
+
+    # ----------------------------------------------------------------------------------- set-up
+
+    def add_input(
+        self,
+        topic: Topic | str,
+        handler: Handler | None = None,
+        *,
+        qos: QosSpec | None = None,
+        wake: bool = True,
+        raw: bool = True,
+        msg_type: Any = None,
+    ) -> Input:
+        """Subscribe ``topic`` for the loop: ``handler(data, info)`` per message when ``wake``; a polled input
+        (``wake=False``) has no handler and is read by the tick."""
+        name = topic.name if isinstance(topic, Topic) else topic
+        if msg_type is None:
+            assert isinstance(topic, Topic), "a topic given by name needs its msg_type"
+            msg_type = message_class(topic.type)
+        spec = qos or (topic.qos if isinstance(topic, Topic) else QosSpec())
+        if wake and handler is None:
+            raise ValueError("a waking input needs a handler")
+        inp = Input(self, name, msg_type, spec, handler, wake=wake, raw=raw, group=self._group)
+        self.inputs.append(inp)
+        if self._runtime is not None:
+            self._runtime.inputs_changed()
+        return inp
+
+    def add_publisher(self, topic: Topic, qos: QosSpec | None = None) -> CountingPublisher:
+        pub = CountingPublisher(
+            self.create_publisher(message_class(topic.type), topic.name, qos_profile(qos or topic.qos))
+        )
+        self.publishers_out.append(pub)
+        return pub
+
+    def every(self, period_s: float, fn: Callable[[], None], *, first_in_s: float | None = None) -> None:
+        """Run ``fn`` every ``period_s`` of wall time (monotonic), between messages and ticks."""
+        period = max(1, round(period_s * 1e9))
+        first = period if first_in_s is None else round(first_in_s * 1e9)
+        self._every.append(_Every(period, fn, monotonic_ns() + first))
+
+    def start_tick(self, rate_hz: float, fn: Callable[[int], None]) -> None:
+        """Call ``fn(deadline_ns)`` at ``rate_hz`` on absolute deadlines from now (monotonic clock)."""
+        self.schedule = Schedule(round(1e9 / rate_hz))
+        self._tick = fn
+
+    def finish(self) -> None:
+        """The run is complete: the runtime ends the loop after the current handler or tick."""
+        self.finished = True
+
+    # ------------------------------------------------------------------------------ end of run
+
+    def report(self) -> dict[str, Any]:
+        """What this node did, for its run summary (JSON-able); subclasses add their own figures."""
+        return {}
+
+    def flush(self, timeout_s: float = ACK_TIMEOUT_S) -> bool:
+        """Wait until reliable subscribers acknowledged everything published (False if not in time):
+        destroying a publisher earlier drops what is still queued in the middleware."""
+        timeout = Duration(nanoseconds=round(timeout_s * 1e9))
+        return all([p.publisher.wait_for_all_acked(timeout) for p in self.publishers_out])
+
+    def release(self) -> None:
+        """Free what the node owns outside ROS (a bag, a serial port); before the ROS teardown."""
 
 
 @runtime_checkable
 class Releasable(Protocol):
-    """A node that owns something outside ROS (a bag file, a serial port) and frees it in ``release()``.
-
-    ``release()`` is idempotent and called before the ROS teardown and its deadline (see :func:`teardown`),
-    so a slow close (a big bag's summary, a serial reader thread) is never cut short; ``destroy_node``
-    calls it too, for code that destroys the node directly.
-    """
-
     def release(self) -> None: ...
 
 
-#: Seconds the rclpy/DDS teardown of a finished node may take (it normally takes milliseconds).
-TEARDOWN_TIMEOUT_S = 2.0
+class Runtime:
+    """One loop over the inputs, ticks and housekeeping of one or more nodes (see the module doc)."""
+
+    def __init__(self, context: Any = None) -> None:
+        self.context = context or rclpy.get_default_context()
+        self.nodes: list[LoopNode] = []
+        self._stop_gc = GuardCondition(callback=None, callback_group=None, context=self.context)
+        self.stop_signal: int | None = None
+        self._waking: list[Input] = []
+        self._services: list[Any] = []
+        self._wait_set: Any = None
+        self.iterations = 0
+        self.waits = 0
+        self.gc_s = 0.0
+        self.hygiene = HygieneReport()
+        self._cpu0 = 0.0
+        self._wall0 = 0
+
+    def add(self, node: LoopNode) -> None:
+        node._runtime = self
+        self.nodes.append(node)
+        self.inputs_changed()
+
+    def inputs_changed(self) -> None:
+        self._waking = [i for n in self.nodes for i in n.inputs if i.wake]
+        self._services = [srv for n in self.nodes for srv in n.services]
+        self._wait_set = _rclpy.WaitSet(len(self._waking), 1, 0, 0, len(self._services), 0, self.context.handle)
+
+    def request_stop(self, signum: int) -> None:
+        """From any thread: end the loop (the signal handler calls this on SIGINT/SIGTERM)."""
+        self.stop_signal = signum
+        self._stop_gc.trigger()
+
+    # --------------------------------------------------------------------------------------- loop
+
+    def apply_hygiene(self) -> HygieneReport:
+        """The real-time options of the nodes (merged in one process: the union of CPUs, the highest
+        priority, any memory lock or GC freeze); one warning line per refusal."""
+        opts = [n.rt_options for n in self.nodes if n.rt_options]
+        if not opts:
+            return self.hygiene
+        self.hygiene = apply_hygiene(
+            cpus=tuple(sorted({c for o in opts for c in o.get("cpus", ())})),
+            priority=max(int(o.get("priority", 0)) for o in opts),
+            lock_memory=any(o.get("lock_memory") for o in opts),
+            freeze_gc=any(o.get("freeze_gc") for o in opts),
+        )
+        log = self.nodes[0].get_logger()
+        for line in self.hygiene.applied:
+            log.info(f"real-time: {line}")
+        for line in self.hygiene.refused:
+            log.warn(f"real-time option refused: {line}; running without it")
+        return self.hygiene
+
+    def run(self) -> None:
+        """Run until a node finishes or a stop signal arrives; exceptions of handlers propagate."""
+        self._cpu0, self._wall0 = time.process_time(), monotonic_ns()
+        self.apply_hygiene()
+        gc_frozen = any(n.rt_options.get("freeze_gc") for n in self.nodes)
+        while self.stop_signal is None and self.context.ok() and not self._finished():
+            ticked = self._run_due_ticks()
+            progressed = self._dispatch_waking()
+            if self._finished():
+                break
+            self._run_housekeeping(gc_frozen)
+            if not progressed and not ticked and not self._finished():
+                self._wait()
+            self.iterations += 1
+        if any(n.drains_on_stop for n in self.nodes):  # a recorder in this process keeps what is in flight
+            self._drain()
+
+    def _finished(self) -> bool:
+        return any(n.finished for n in self.nodes)
+
+    def _run_due_ticks(self) -> bool:
+        ticked = False
+        for node in self.nodes:
+            sched = node.schedule
+            if sched is None or node._tick is None:
+                continue
+            deadline = sched.deadline(sched.k)
+            now = monotonic_ns()
+            if now >= deadline:
+                sched.woke(deadline, now)
+                node._tick(deadline)
+                sched.next_deadline()
+                ticked = True
+        return ticked
+
+    def _dispatch_waking(self) -> bool:
+        progressed = False
+        for inp in self._waking:
+            if inp.dispatch():
+                progressed = True
+        return progressed
+
+    def _run_housekeeping(self, gc_frozen: bool) -> None:
+        now = monotonic_ns()
+        for node in self.nodes:
+            for task in node._every:
+                if now >= task.due_ns:
+                    task.fn()
+                    task.due_ns = max(task.due_ns + task.period_ns, now + 1)
+                    if gc_frozen:
+                        self.gc_s += collect_garbage()
+
+    def _next_due(self) -> tuple[int | None, int | None]:
+        """(next tick deadline, next housekeeping time) [ns], None when there is none."""
+        ticks = [n.schedule.deadline(n.schedule.k) for n in self.nodes if n.schedule is not None and n._tick]
+        chores = [t.due_ns for n in self.nodes for t in n._every]
+        return (min(ticks) if ticks else None), (min(chores) if chores else None)
+
+    def _wait(self) -> None:
+        tick, chore = self._next_due()
+        candidates = [t for t in (tick, chore) if t is not None]
+        now = monotonic_ns()
+        until = min(candidates) if candidates else now + MAX_SLEEP_NS
+        until = min(until, now + MAX_SLEEP_NS)
+        if tick is not None and until == tick:
+            if tick - now <= FINE_SLEEP_NS and not self._waking:
+                sleep_until_ns(tick)  # nothing else can need the loop before the deadline: sleep to it exactly
+                return
+            if tick - now > FINE_SLEEP_NS:
+                until = tick - FINE_SLEEP_NS // 2  # wake a little early, then sleep to the deadline exactly
+        ws = self._wait_set
+        ws.clear_entities()
+        for inp in self._waking:
+            ws.add_subscription(inp._handle)
+        for srv in self._services:
+            ws.add_service(srv.handle)
+        ws.add_guard_condition(self._stop_gc.handle)
+        self.waits += 1
+        ws.wait(max(0, until - now))
+        if self._services and (ready := ws.get_ready_entities("service")):
+            self._serve(set(ready))
+
+    def _serve(self, ready: set[int]) -> None:
+        """Answer the service requests that are in (parameter services: rare, and off the hot path)."""
+        for srv in self._services:
+            if srv.handle.pointer not in ready:
+                continue
+            got = srv.handle.service_take_request(srv.srv_type.Request)
+            if got is None or got[1] is None:
+                continue
+            request, header = got
+            srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+
+    def _drain(self) -> None:
+        t_stop = idle_since = time.monotonic()
+        while time.monotonic() - idle_since < DRAIN_IDLE_S and time.monotonic() - t_stop < DRAIN_MAX_S:
+            if self._dispatch_waking():
+                idle_since = time.monotonic()
+                continue
+            ws = self._wait_set
+            ws.clear_entities()
+            for inp in self._waking:
+                ws.add_subscription(inp._handle)
+            ws.wait(50_000_000)
+
+    # ------------------------------------------------------------------------------ end of run
+
+    def stats(self) -> dict[str, Any]:
+        """The runtime's own figures for the run summaries: CPU and wall time, loop counts, hygiene."""
+        wall_s = (monotonic_ns() - self._wall0) / 1e9 if self._wall0 else 0.0
+        return {
+            "cpu_s": round(time.process_time() - self._cpu0, 4),
+            "wall_s": round(wall_s, 4),
+            "iterations": self.iterations,
+            "waits": self.waits,
+            "gc_ms": round(1e3 * self.gc_s, 3),
+            **self.hygiene.diagnostics(),
+        }
+
+    def write_summaries(self, ending: str) -> None:
+        """Each node's ``summary_path`` (if set) gets its report, sent counts and the runtime's figures."""
+        runtime = self.stats()
+        for node in self.nodes:
+            if not node.summary_path:
+                continue
+            doc = {
+                "node": node.get_name(),
+                "ending": ending,
+                "runtime": runtime,
+                "sent": {p.topic: p.sent for p in node.publishers_out},
+                "taken": {i.topic: i.taken for i in node.inputs},
+                "tick": node.schedule.diagnostics() if node.schedule is not None else None,
+                "report": node.report(),
+            }
+            path = Path(node.summary_path)
+            tmp = path.with_name(path.name + ".tmp")
+            tmp.write_text(json.dumps(doc, sort_keys=True, default=str))
+            os.replace(tmp, path)  # a reader never sees half a file
+
+
+def message_class(type_name: str) -> Any:
+    """``pkg/msg/Type`` -> the generated Python class."""
+    import importlib
+
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+# ---------------------------------------------------------------------------------------- signals
+
+
+class SignalWatcher:
+    """SIGINT and SIGTERM ask the runtime to stop (a second one exits at once). Installed before rclpy.init,
+    which is told to install no handlers of its own."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.runtime: Runtime | None = None
+        self.received: list[int] = []
+        for sig in self.SIGNALS:
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        self.received.append(signum)
+        if len(self.received) > 1:
+            print(
+                f"[WARN] [sava_runtime]: second {signal.Signals(signum).name}: exiting now", file=sys.stderr, flush=True
+            )
+            os._exit(128 + signum)
+        if self.runtime is not None:
+            self.runtime.request_stop(signum)
 
 
 def enable_stack_dumps() -> None:
     """Dump all threads' stacks on :data:`STACK_DUMP_SIGNAL` (faulthandler: works while a C call holds
     the GIL, which is exactly when a Python-level handler could not run)."""
     faulthandler.register(STACK_DUMP_SIGNAL, file=sys.stderr, all_threads=True)
+
+
+# ------------------------------------------------------------------------------------ main()
+
+NodeFactory = Callable[[list[str] | None], Node]
+
+
+def run_node(factory: NodeFactory, args: list[str] | None = None, *, name: str | None = None) -> int:
+    """Run one node to completion; returns the process exit code (``sys.exit(run_node(PlantNode, args))``)."""
+    return run_nodes([factory], args, name=name)
+
+
+def run_nodes(factories: Sequence[NodeFactory], args: list[str] | None = None, *, name: str | None = None) -> int:
+    """Build the nodes, run them on one :class:`Runtime` to the end of the run, tear down; the exit code.
+
+    A ``SavaError`` while building or running ends with one ``[ERROR]`` line and :data:`EXIT_SAVA_ERROR`, and
+    so does a malformed ``--ros-args`` (bad ``-p``, unreadable ``--params-file``); a finished run, SIGINT and
+    SIGTERM end with 0.
+    """
+    log_name = name or getattr(factories[0], "__name__", "sava_node")
+    enable_stack_dumps()
+    watcher = SignalWatcher()
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as err:
+        # A malformed -p, a missing or broken --params-file: the user's command line, not a bug. (rcl
+        # itself logs "Failed to parse global arguments" first; that line cannot be suppressed.)
+        reason = str(err).removeprefix("failed to initialize rcl: ").split(", at /")[0]
+        print(f"[ERROR] [{log_name}]: {reason}; fix the --ros-args and restart the node", file=sys.stderr)
+        return EXIT_SAVA_ERROR
+    runtime = Runtime()
+    watcher.runtime = runtime
+    nodes: list[Node] = []
+    code, ending = 0, "error"
+    try:
+        for factory in factories:
+            node = factory(args)
+            if not isinstance(node, LoopNode):
+                raise TypeError(f"{type(node).__name__} is not a LoopNode: every sava node runs on the runtime")
+            nodes.append(node)
+            runtime.add(node)
+        if watcher.received:  # a signal during set-up
+            runtime.request_stop(watcher.received[0])
+        runtime.run()
+        ending = "finished" if runtime._finished() else f"signal {signal.Signals(runtime.stop_signal or 2).name}"
+        for node in runtime.nodes:
+            node.flush()
+    except SavaError as err:
+        logger = nodes[-1].get_logger() if nodes else rclpy.logging.get_logger(log_name)
+        logger.error(error_line(err))
+        code = EXIT_SAVA_ERROR
+    except Exception:
+        import traceback
+
+        traceback.print_exc()
+        code = EXIT_BUG
+    finally:
+        try:
+            runtime.write_summaries(ending)
+        except OSError as err:
+            print(f"[ERROR] [{log_name}]: cannot write the run summary: {err}", file=sys.stderr, flush=True)
+            code = code or EXIT_SAVA_ERROR
+        release_log = rclpy.logging.get_logger(nodes[0].get_name() if nodes else log_name)
+        code = teardown(
+            None,
+            list(reversed(nodes)),
+            code=code,
+            name=log_name,
+            report=lambda err: release_log.error(error_line(err)),
+        )
+    return code
+
+
+def main_for(factory: NodeFactory) -> Callable[[list[str] | None], None]:
+    """A console entry point (``sava-plant = sava_ros.nodes.plant:main``) for one node class."""
+
+    def main(args: list[str] | None = None) -> None:
+        sys.exit(run_node(factory, sys.argv if args is None else args))
+
+    return main
+
+
+# ------------------------------------------------------------------------------------ teardown
 
 
 def teardown(
@@ -177,12 +613,11 @@ def teardown(
 
     The releases (:class:`Releasable`) come first and have no deadline: a big bag's summary or a serial
     reader thread may take their time. The ROS teardown has one because the DDS participant's
-    destruction can hang when peers vanish at the same moment (known in Fast DDS; seen here as a road
-    node that ignored SIGINT and SIGTERM after a finished run). Everything the node produced is delivered
-    and what it owns released by then, so when the deadline passes the process logs one warning with the
-    stacks and exits with the code instead of waiting for the launcher's SIGKILL. If the hung call holds
-    the GIL, the Python timer cannot run; a faulthandler watchdog (no GIL needed) then exits with code 1
-    after 2 x ``timeout``.
+    destruction can hang when peers vanish at the same moment (known in Fast DDS). Everything the node
+    produced is delivered and what it owns released by then, so when the deadline passes the process logs
+    one warning with the stacks and exits with the code instead of waiting for the launcher's SIGKILL. If
+    the hung call holds the GIL, the Python timer cannot run; a faulthandler watchdog (no GIL needed)
+    then exits with code 1 after 2 x ``timeout``.
     """
     for node in nodes:
         if isinstance(node, Releasable):
@@ -218,294 +653,3 @@ def _exit_without_teardown(code: int, name: str, timeout: float) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
-
-
-# ------------------------------------------------------------------------------------- parameters
-
-_SCALARS: dict[type, Parameter.Type] = {
-    bool: Parameter.Type.BOOL,
-    int: Parameter.Type.INTEGER,
-    float: Parameter.Type.DOUBLE,
-    str: Parameter.Type.STRING,
-}
-_ARRAYS: dict[type, Parameter.Type] = {
-    bool: Parameter.Type.BOOL_ARRAY,
-    int: Parameter.Type.INTEGER_ARRAY,
-    float: Parameter.Type.DOUBLE_ARRAY,
-    str: Parameter.Type.STRING_ARRAY,
-}
-_TYPE_WORDS: dict[Parameter.Type, str] = {
-    Parameter.Type.BOOL: "boolean (true/false)",
-    Parameter.Type.INTEGER: "integer",
-    Parameter.Type.DOUBLE: "floating-point",
-    Parameter.Type.STRING: "string",
-    Parameter.Type.BOOL_ARRAY: "boolean list",
-    Parameter.Type.INTEGER_ARRAY: "integer list",
-    Parameter.Type.DOUBLE_ARRAY: "floating-point list ([1.0, 2.0])",
-    Parameter.Type.STRING_ARRAY: "string list",
-}
-_INT64 = (-(2**63), 2**63 - 1)
-
-
-@dataclasses.dataclass(frozen=True)
-class _Leaf:
-    """One ROS parameter generated from a dataclass field: its dotted name, ROS type and converter."""
-
-    name: str
-    field: dataclasses.Field[Any]
-    ros_type: Parameter.Type
-    py_type: Any  # the annotation (float, an Enum class, tuple[float, ...], a Literal[...])
-    item: type | None  # element type of a tuple field
-
-    def to_ros(self, value: Any) -> Any:
-        if isinstance(value, enum.Enum):
-            return str(value.value)
-        if self.item is not None:
-            return [self.item(v) for v in value]
-        if self.ros_type is Parameter.Type.DOUBLE:
-            return float(value)
-        return value
-
-    def from_ros(self, value: Any) -> Any:
-        if isinstance(self.py_type, type) and issubclass(self.py_type, enum.Enum):
-            try:
-                return self.py_type(value)
-            except ValueError as err:
-                raise ParameterError(self.name, f"{value!r} is not one of {self.choices()}") from err
-        if typing.get_origin(self.py_type) is Literal and value not in self.choices():
-            raise ParameterError(self.name, f"{value!r} is not one of {self.choices()}")
-        if self.item is not None:
-            return tuple(self.item(v) for v in value)
-        return value
-
-    def choices(self) -> list[str]:
-        if isinstance(self.py_type, type) and issubclass(self.py_type, enum.Enum):
-            return [str(m.value) for m in self.py_type]
-        if typing.get_origin(self.py_type) is Literal:
-            return [str(a) for a in typing.get_args(self.py_type)]
-        return []
-
-
-def _classify(name: str, hint: Any) -> tuple[Parameter.Type, type | None]:
-    """ROS type (and tuple element type) of one field annotation; TypeError for what ROS cannot hold."""
-    if isinstance(hint, type) and issubclass(hint, enum.Enum):
-        return Parameter.Type.STRING, None
-    if typing.get_origin(hint) is Literal:
-        args = typing.get_args(hint)
-        if all(isinstance(a, str) for a in args):
-            return Parameter.Type.STRING, None
-    if typing.get_origin(hint) is tuple:
-        args = typing.get_args(hint)
-        items = {a for a in args if a is not Ellipsis}
-        if len(items) == 1 and (item := items.pop()) in _ARRAYS:
-            return _ARRAYS[item], item
-    if hint in _SCALARS:
-        return _SCALARS[hint], None
-    raise TypeError(f"parameter {name}: a field of type {hint!r} cannot be a ROS parameter")
-
-
-def _is_dataclass_type(hint: Any) -> bool:
-    return isinstance(hint, type) and dataclasses.is_dataclass(hint)
-
-
-def _leaves(cls: type, prefix: str) -> Iterator[tuple[_Leaf | None, str, dataclasses.Field[Any], Any]]:
-    """Walk the fields of ``cls`` in order: (leaf or None for a nested dataclass, name, field, hint)."""
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        if not f.init:
-            continue
-        name = f"{prefix}{f.name}"
-        hint = hints[f.name]
-        if typing.get_origin(hint) in (typing.Union, types.UnionType):
-            raise TypeError(f"parameter {name}: optional/union fields cannot be ROS parameters")
-        if _is_dataclass_type(hint):
-            yield None, name, f, hint
-        else:
-            ros_type, item = _classify(name, hint)
-            yield _Leaf(name, f, ros_type, hint, item), name, f, hint
-
-
-def _field_default(f: dataclasses.Field[Any]) -> Any:
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:
-        return f.default_factory()
-    return dataclasses.MISSING
-
-
-def _descriptor(leaf: _Leaf, read_only: bool) -> ParameterDescriptor:
-    meta: Mapping[str, Any] = leaf.field.metadata
-    text = str(meta.get("doc") or meta.get("description") or "")
-    unit = meta.get("unit")
-    if unit:
-        text = f"{text} [{unit}]" if text else f"[{unit}]"
-    constraints = []
-    if unit:
-        constraints.append(f"unit: {unit}")
-    if choices := leaf.choices():
-        constraints.append("one of: " + ", ".join(choices))
-    lo, hi = meta.get("min"), meta.get("max")
-    desc = ParameterDescriptor(
-        name=leaf.name,
-        type=leaf.ros_type.value,
-        description=text,
-        read_only=bool(meta.get("read_only", read_only)),
-    )
-    if lo is not None or hi is not None:
-        constraints.append(f"range: [{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]")
-        if leaf.ros_type is Parameter.Type.DOUBLE:
-            desc.floating_point_range = [
-                FloatingPointRange(
-                    from_value=float(lo) if lo is not None else -float("inf"),
-                    to_value=float(hi) if hi is not None else float("inf"),
-                    step=0.0,
-                )
-            ]
-        elif leaf.ros_type is Parameter.Type.INTEGER:
-            desc.integer_range = [
-                IntegerRange(
-                    from_value=int(lo) if lo is not None else _INT64[0],
-                    to_value=int(hi) if hi is not None else _INT64[1],
-                    step=0,
-                )
-            ]
-    desc.additional_constraints = "; ".join(constraints)
-    return desc
-
-
-def declare_dataclass_parameters(
-    node: Node,
-    cls: type,
-    *,
-    prefix: str = "",
-    defaults: Any = None,
-    read_only: bool = True,
-) -> list[str]:
-    """Declare one ROS parameter per (nested) field of the frozen dataclass ``cls``; return their names.
-
-    Defaults come from ``defaults`` (an instance of ``cls``, e.g. ``PlantParams.default(kind)``) or else
-    from the field defaults; a field with neither is declared typed but unset, so reading it fails with a
-    "required" error. Field metadata gives the descriptor: ``doc``/``description``, ``unit``, ``min``/``max``
-    (a ROS range, checked by rclpy on ``-p``/``--params-file`` overrides too) and ``read_only``. Parameters
-    are read-only by default because a node reads them once: a later ``set_parameters`` would not reach
-    the core object, so it is refused rather than silently ignored.
-
-    Nested dataclasses become dotted names (``vehicle.m_s``); enums, ``Literal`` strings and ``str`` become
-    string parameters; ``tuple[float, ...]`` a double array.
-    """
-    names: list[str] = []
-    for leaf, name, f, hint in _leaves(cls, prefix):
-        value = getattr(defaults, f.name) if defaults is not None else _field_default(f)
-        if leaf is None:
-            nested = value if value is not dataclasses.MISSING else None
-            names += declare_dataclass_parameters(node, hint, prefix=f"{name}.", defaults=nested, read_only=read_only)
-            continue
-        initial = leaf.ros_type if value is dataclasses.MISSING else leaf.to_ros(value)
-        try:
-            node.declare_parameter(name, initial, _descriptor(leaf, read_only))
-        except InvalidParameterTypeException as err:
-            hint = " (write 5.0, not 5)" if leaf.ros_type is Parameter.Type.DOUBLE else ""
-            raise ParameterError(name, f"expects a {_TYPE_WORDS[leaf.ros_type]} value{hint}") from err
-        except InvalidParameterValueException as err:
-            meta = leaf.field.metadata
-            raise ParameterError(name, f"must lie in [{meta.get('min', '-inf')}, {meta.get('max', 'inf')}]") from err
-        names.append(name)
-    return names
-
-
-def read_dataclass_parameters(node: Node, cls: type, *, prefix: str = "") -> Any:
-    """Build an instance of ``cls`` from the parameters :func:`declare_dataclass_parameters` declared.
-
-    The dataclass's own ``__post_init__`` validation runs; a ``ParameterError`` (or ``ValueError``) it
-    raises is re-raised as a ``ParameterError`` naming the full dotted parameter.
-    """
-    kwargs: dict[str, Any] = {}
-    for leaf, name, f, hint in _leaves(cls, prefix):
-        if leaf is None:
-            kwargs[f.name] = read_dataclass_parameters(node, hint, prefix=f"{name}.")
-            continue
-        try:
-            value = node.get_parameter(name).value
-        except ParameterUninitializedException as err:
-            raise ParameterError(name, "is required and has no default") from err
-        kwargs[f.name] = leaf.from_ros(value)
-    try:
-        return cls(**kwargs)
-    except ParameterError as err:
-        if prefix and not err.field.startswith(prefix):
-            raise ParameterError(f"{prefix}{err.field}", str(err).removeprefix(f"{err.field}: ")) from err
-        raise
-    except ValueError as err:
-        raise ParameterError(prefix.rstrip(".") or cls.__name__, str(err)) from err
-
-
-# ------------------------------------------------------------------------------ JointState, clock
-
-
-def time_msg(stamp_ns: int) -> TimeMsg:
-    """``builtin_interfaces/Time`` of integer nanoseconds (exact; no float on the way)."""
-    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
-    return TimeMsg(sec=sec, nanosec=nanosec)
-
-
-def stamp_ns(stamp: TimeMsg) -> int:
-    """Integer nanoseconds of a ``builtin_interfaces/Time``."""
-    return stamp.sec * NS_PER_S + stamp.nanosec
-
-
-def _doubles(values: Sequence[float] | np.ndarray) -> array.array[float]:
-    # array('d') is the type rclpy stores and the only one it accepts without a per-element check.
-    out = array.array("d")
-    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
-    return out
-
-
-def joint_state(
-    names: Sequence[str],
-    position: Sequence[float] | np.ndarray,
-    velocity: Sequence[float] | np.ndarray = (),
-    effort: Sequence[float] | np.ndarray = (),
-    stamp_ns: int = 0,
-) -> JointState:
-    """A ``sensor_msgs/JointState``; each array is empty or as long as ``names`` (a ValueError otherwise)."""
-    msg = JointState()
-    msg.header.stamp = time_msg(stamp_ns)
-    msg.name = list(names)
-    n = len(msg.name)
-    for field, values in (("position", position), ("velocity", velocity), ("effort", effort)):
-        arr = _doubles(values)
-        if len(arr) not in (0, n):
-            raise ValueError(f"JointState {field} has {len(arr)} values for {n} names")
-        setattr(msg, field, arr)
-    return msg
-
-
-def joint_arrays(msg: JointState) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray, int]:
-    """``(names, position, velocity, effort, stamp_ns)`` of a JointState; arrays are float64 copies."""
-    return (
-        tuple(msg.name),
-        np.array(msg.position, dtype=np.float64),
-        np.array(msg.velocity, dtype=np.float64),
-        np.array(msg.effort, dtype=np.float64),
-        stamp_ns(msg.header.stamp),
-    )
-
-
-def create_clock_publisher(node: Node) -> Publisher:
-    """The ``/clock`` publisher of the node that owns simulation time (the plant in lockstep)."""
-    return node.create_publisher(Clock, CLOCK.name, qos_profile(CLOCK.qos))
-
-
-def clock_msg(t_ns: int) -> Clock:
-    return Clock(clock=time_msg(t_ns))
-
-
-def uses_sim_time(node: Node) -> bool:
-    """Whether the node runs on ``/clock`` (``-p use_sim_time:=true``); rclpy declares the parameter."""
-    return bool(node.get_parameter("use_sim_time").value)
-
-
-def now_ns(node: Node) -> int:
-    """The node's current time in ns: ``/clock`` time under ``use_sim_time`` (0 before the first
-    ``/clock`` message arrives), system time otherwise."""
-    return node.get_clock().now().nanoseconds

@@ -10,32 +10,30 @@ The logic is :class:`sava_ros.hardware.driver.DriverLoop`.
 
 from __future__ import annotations
 
-import sys
 import time
+from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
-
-from sava_ros.contract import DIAGNOSTICS, ESTOP, STATE, VALVE_CMD, s_from_ns
+from sava_ros.bag.cdr import JointStateCodec, decode_bool, decode_joint_state
+from sava_ros.contract import DIAGNOSTICS, ESTOP, STATE, VALVE_CMD, JointArrays, s_from_ns, state_names
 from sava_ros.hardware.driver import DriverLoop
 from sava_ros.hardware.errors import HardwareError
 from sava_ros.hardware.options import SerialOptions, SimOptions
 from sava_ros.hardware.registry import make_backend
 from sava_ros.models.params import PlantParams
-from sava_ros.nodes.messages import diagnostics, from_msg, to_msg
-from sava_ros.nodes.runtime import declare_dataclass_parameters, qos_profile, read_dataclass_parameters
+from sava_ros.nodes.messages import diagnostics
+from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
+from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.runconfig import DriverRunConfig
 
 
-class ValveDriverNode(Node):
+class ValveDriverNode(LoopNode):
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_valve_driver")
         declare_dataclass_parameters(self, PlantParams)
         declare_dataclass_parameters(self, DriverRunConfig)
         params: PlantParams = read_dataclass_parameters(self, PlantParams)
         self.cfg: DriverRunConfig = read_dataclass_parameters(self, DriverRunConfig)
+        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
         if self.cfg.backend == "serial":
             declare_dataclass_parameters(self, SerialOptions, prefix="serial.")
             options = read_dataclass_parameters(self, SerialOptions, prefix="serial.").backend_options()
@@ -46,38 +44,54 @@ class ValveDriverNode(Node):
             options = {}
         backend = make_backend(self.cfg.backend, **options)
         self.loop = DriverLoop(params, backend, command_timeout=self.cfg.command_timeout)
-        self.state_pub = self.create_publisher(JointState, STATE.name, qos_profile(STATE.qos))
-        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
-        self.create_subscription(JointState, VALVE_CMD.name, self._on_command, qos_profile(VALVE_CMD.qos))
-        self.create_subscription(Bool, ESTOP.name, self._on_estop, qos_profile(ESTOP.qos))
-        self.create_timer(1.0 / self.cfg.rate_hz, self._on_tick)
-        self.create_timer(self.cfg.diagnostics_period, self._publish_diagnostics)
+        names = state_names(self.loop.layout)
+        self.state_codec = JointStateCodec(names, len(names), len(names), len(names))
+        self.state_pub = self.add_publisher(STATE)
+        self.diag_pub = self.add_publisher(DIAGNOSTICS)
+        # polled by the tick: the driver wakes once per period, takes what came, writes the valves
+        self.cmd_in = self.add_input(VALVE_CMD, wake=False)
+        self.estop_in = self.add_input(ESTOP, wake=False)
+        self.start_tick(self.cfg.rate_hz, self._on_tick)
+        self.every(self.cfg.diagnostics_period, self._publish_diagnostics)
         self._error: str | None = None
         self._next_open = 0.0
         backend.open()  # a first failure is a start-up error: one clear line and exit code 2
         self.get_logger().info(f"valve driver on backend {self.cfg.backend!r} at {self.cfg.rate_hz:g} Hz")
 
     def _now_s(self) -> float:
-        return s_from_ns(self.get_clock().now().nanoseconds)
+        return s_from_ns(time.time_ns())
 
-    def _on_command(self, msg: JointState) -> None:
-        if not self.loop.offer_command(from_msg(msg), self._now_s()):
+    def _on_command(self, data: bytes) -> None:
+        try:
+            m = decode_joint_state(data)
+        except ValueError:
+            self.get_logger().warn("undecodable valve command ignored", throttle_duration_sec=1.0)
+            return
+        arrays = JointArrays(m.names, m.position, m.velocity, m.effort, m.stamp_ns)
+        if not self.loop.offer_command(arrays, self._now_s()):
             self.get_logger().warn(
                 f"valve command rejected: {self.loop.guard.status(self._now_s()).last_reason}",
                 throttle_duration_sec=1.0,
             )
 
-    def _on_estop(self, msg: Bool) -> None:
-        self.loop.estop(msg.data)
-        self.get_logger().warn(f"emergency stop {'ACTIVE: valves fail-safe' if msg.data else 'released'}")
+    def _on_estop(self, data: bytes) -> None:
+        active = decode_bool(data)
+        self.loop.estop(active)
+        self.get_logger().warn(f"emergency stop {'ACTIVE: valves fail-safe' if active else 'released'}")
 
-    def _on_tick(self) -> None:
+    def _on_tick(self, _deadline_ns: int) -> None:
+        for data, _info in self.estop_in.take_all():
+            self._on_estop(data)
+        for data, _info in self.cmd_in.take_all():
+            self._on_command(data)
         if self._error is not None and not self._reopen():
             return
         try:
             self.loop.write(self._now_s())
             for state in self.loop.poll(0.0):
-                self.state_pub.publish(to_msg(state))
+                c = self.state_codec
+                c.position[:], c.velocity[:], c.effort[:] = state.position, state.velocity, state.effort
+                self.state_pub.publish_raw(c.encode(state.stamp_ns))
         except HardwareError as err:
             self._error = str(err)
             self.get_logger().error(f"hardware error: {err}; retrying every {self.cfg.reopen_period:g} s")
@@ -97,13 +111,16 @@ class ValveDriverNode(Node):
         self._error = None
         return True
 
+    def report(self) -> dict[str, Any]:
+        return dict(self.loop.report(self._now_s())[2])
+
     def _publish_diagnostics(self) -> None:
         level, message, values = self.loop.report(self._now_s())
+        if self.schedule is not None:
+            values.update(self.schedule.diagnostics())
         if self._error is not None:
             level, message = "error", f"hardware error, reopening: {self._error}"
-        self.diag_pub.publish(
-            diagnostics(self.get_clock().now().nanoseconds, "sava/valve_driver", level, message, values)
-        )
+        self.diag_pub.publish(diagnostics(time.time_ns(), "sava/valve_driver", level, message, values))
 
     def release(self) -> None:
         """Close the backend (idempotent; ``Releasable``): before the ROS teardown and its deadline."""
@@ -114,11 +131,7 @@ class ValveDriverNode(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
-    from sava_ros.nodes.runtime import run_node
-
-    sys.exit(run_node(ValveDriverNode, args))
-
+main = main_for(ValveDriverNode)
 
 if __name__ == "__main__":
     main()

@@ -15,11 +15,14 @@ good one.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from sava_ros.contract import JointArrays, Mode, ns_from_s, pack_state, s_from_ns
+from sava_ros.contract import JointArrays, Mode, StateWriter, ns_from_s, pack_state, s_from_ns
 from sava_ros.control.base import Controller
 from sava_ros.errors import ControlError, ParameterError
 from sava_ros.models.layout import StateLayout, layout_for
@@ -40,6 +43,8 @@ class PlantCounters:
     deadline_misses: int = 0
     stale_commands: int = 0  # lockstep: commands stamped for another period, ignored
     road_stale_steps: int = 0  # realtime: periods stepped on a road sample older than road_timeout (or none)
+    periods_with_command: int = 0  # realtime: the previous state's command was in by the next tick
+    periods_without_command: int = 0  # realtime: ... it was not (the valves held the older command)
 
 
 class PlantLoop:
@@ -72,6 +77,7 @@ class PlantLoop:
         self._first_step_at: float | None = None  # realtime: the first sample gets road_timeout from here
         self._road_ahead: dict[int, tuple[float, float]] = {}  # lockstep: samples by stamp, read ahead
         self._cmd_stamp_ns: int | None = None
+        self._state_stamp_ns: int | None = None  # realtime: stamp of the last state published
         self._last_due = 0  # realtime: periods due at the previous tick
 
     @property
@@ -99,6 +105,10 @@ class PlantLoop:
         """/sava/state of the current period, stamped t_k (lockstep) or ``stamp_ns`` (realtime: wall time)."""
         return pack_state(self.params, self.plant.x, self.road_sample(), self.t_ns if stamp_ns is None else stamp_ns)
 
+    def write_state(self, writer: StateWriter) -> None:
+        """The current period's /sava/state arrays into ``writer``'s preallocated arrays (no allocation)."""
+        writer.write(self.plant.x, self.road_sample()[0])
+
     def offer_road(self, stamp_ns: int, sample: tuple[float, float], now_s: float | None = None) -> None:
         """Realtime: the newest sample is used; ``now_s`` (the guard's clock) is when it arrived, for the road
         watchdog. Lockstep: samples for this and later periods are kept (the road node streams ahead of the
@@ -111,15 +121,37 @@ class PlantLoop:
 
     def offer_command(self, msg: JointArrays, now_s: float, *, latency_s: float | None = None) -> bool:
         """A /sava/valve_cmd answering the state stamped ``msg.stamp_ns`` arrived at ``now_s`` (the guard's
-        clock). The latency is ``now_s - stamp`` unless given (lockstep measures it on the wall clock)."""
-        if self.mode is Mode.LOCKSTEP and msg.stamp_ns != self.t_ns:
+        clock). The latency is ``now_s - stamp`` unless given (lockstep measures it on the wall clock).
+        Entries are matched by name (a message lacking a valve is rejected by the guard)."""
+        return self._offer(msg.stamp_ns, now_s, latency_s, lambda: self.guard.submit_command(msg, now_s))
+
+    def offer_areas(self, areas: np.ndarray, stamp_ns: int, now_s: float, *, latency_s: float | None = None) -> bool:
+        """:meth:`offer_command` for a command already in the contract's entry order (the node's fast path)."""
+        return self._offer(stamp_ns, now_s, latency_s, lambda: self.guard.submit(areas, now_s))
+
+    def _offer(self, stamp_ns: int, now_s: float, latency_s: float | None, submit: Callable[[], bool]) -> bool:
+        if self.mode is Mode.LOCKSTEP and stamp_ns != self.t_ns:
             self.counters.stale_commands += 1
             return False
-        accepted = self.guard.submit_command(msg, now_s)
-        self.latency.add(now_s - s_from_ns(msg.stamp_ns) if latency_s is None else latency_s)
+        accepted = submit()
+        self.latency.add(now_s - s_from_ns(stamp_ns) if latency_s is None else latency_s)
         if accepted:
-            self._cmd_stamp_ns = msg.stamp_ns
+            self._cmd_stamp_ns = stamp_ns
         return accepted
+
+    def state_published(self, stamp_ns: int) -> None:
+        """Realtime: the state stamped ``stamp_ns`` went out; the next tick checks that its command came back."""
+        self._state_stamp_ns = stamp_ns
+
+    def check_answered(self) -> bool:
+        """Realtime, at a tick: did a command answering the previous state arrive within its period? Counts
+        ``periods_without_command`` when not (from the first state on)."""
+        if self._state_stamp_ns is None:
+            return True
+        answered = self._cmd_stamp_ns == self._state_stamp_ns
+        self.counters.periods_with_command += answered
+        self.counters.periods_without_command += not answered
+        return answered
 
     def has_road(self) -> bool:
         """Lockstep: the road sample of the current period is in (the state message needs it: the tyre
@@ -173,23 +205,39 @@ class PlantLoop:
             n += 1
         return n
 
-    def report(self, now_s: float, wall_s: float, *, started: bool) -> tuple[str, str, dict[str, object]]:
-        """(level, message, values) of the plant's diagnostics; values also form the run summary."""
+    def summary(self, now_s: float, wall_s: float) -> PlantSummary:
+        """The plant's figures of the run so far (its /diagnostics values and, at the end, the run summary)."""
         c = self.counters
         g = self.guard_status(now_s)
-        values: dict[str, object] = {
-            "mode": self.mode.value,
-            "steps": c.steps,
-            "sim_time_s": round(self.t, 9),
-            "wall_s": round(wall_s, 4),
-            "steps_per_s": round(c.steps / wall_s, 1) if wall_s > 0 else 0.0,
-            "deadline_misses": c.deadline_misses,
-            "deadline_miss_rate": round(c.deadline_misses / max(1, c.steps), 6),
-            "stale_commands": c.stale_commands,
-            "road_stale_steps": c.road_stale_steps,
-            **self.latency.diagnostics_ms(),
-            **g.diagnostics(),
-        }
+        lat = self.latency.percentiles()
+        answered = c.periods_with_command + c.periods_without_command
+        return PlantSummary(
+            mode=self.mode,
+            steps=c.steps,
+            sim_time_s=round(self.t, 9),
+            wall_s=round(wall_s, 4),
+            steps_per_s=round(c.steps / wall_s, 1) if wall_s > 0 else 0.0,
+            deadline_misses=c.deadline_misses,
+            deadline_miss_rate=round(c.deadline_misses / max(1, c.steps), 6),
+            stale_commands=c.stale_commands,
+            road_stale_steps=c.road_stale_steps,
+            periods_with_command=c.periods_with_command,
+            periods_without_command=c.periods_without_command,
+            period_without_command_rate=round(c.periods_without_command / max(1, answered), 6),
+            latency_p50_ms=round(1e3 * lat["p50"], 4),
+            latency_p99_ms=round(1e3 * lat["p99"], 4),
+            latency_max_ms=round(1e3 * lat["max"], 4),
+            commands_accepted=g.accepted,
+            commands_clamped=g.clamped,
+            watchdog_timeouts=g.timeouts,
+            guard_state=g.state.value,
+            rejected=dict(sorted(g.rejected.items())),
+        )
+
+    def report(self, now_s: float, wall_s: float, *, started: bool) -> tuple[str, str, dict[str, object]]:
+        """(level, message, values) of the plant's diagnostics."""
+        g = self.guard_status(now_s)
+        values = self.summary(now_s, wall_s).diagnostics()
         if not started:
             return "warn", "waiting for peers", values
         if (problem := g.problem()) is not None:
@@ -199,6 +247,52 @@ class PlantLoop:
             since = "no road sample yet" if self._road_at is None else f"no /sava/road for {age:.3g} s"
             return "warn", f"road stale ({since}): stepping on the last road sample", values
         return "ok", "running", values
+
+
+@dataclass(frozen=True)
+class PlantSummary:
+    """What the plant did in a run: its /diagnostics values and the graph's run summary (typed).
+
+    Latencies are state-to-command [ms]: the wall-clock round trip in lockstep; the command's receive time
+    minus the answered state's stamp in realtime. ``periods_without_command``: realtime periods whose
+    state's command had not arrived by the next tick (the valves kept the older command)."""
+
+    mode: Mode
+    steps: int
+    sim_time_s: float
+    wall_s: float
+    steps_per_s: float
+    deadline_misses: int
+    deadline_miss_rate: float
+    stale_commands: int
+    road_stale_steps: int
+    periods_with_command: int
+    periods_without_command: int
+    period_without_command_rate: float
+    latency_p50_ms: float
+    latency_p99_ms: float
+    latency_max_ms: float
+    commands_accepted: int
+    commands_clamped: int
+    watchdog_timeouts: int
+    guard_state: str
+    rejected: dict[str, int] = field(default_factory=dict)
+
+    def diagnostics(self) -> dict[str, object]:
+        """Flat values for /diagnostics (``rejected_<reason>`` per rejection reason)."""
+        out: dict[str, object] = {k: v for k, v in dataclasses.asdict(self).items() if k != "rejected"}
+        out["mode"] = self.mode.value
+        out.update({f"rejected_{reason}": n for reason, n in self.rejected.items()})
+        return out
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any]) -> PlantSummary:
+        """From :meth:`diagnostics`-style values (a node's JSON summary)."""
+        names = {f.name for f in dataclasses.fields(cls)} - {"rejected"}
+        kwargs = {k: doc[k] for k in names}
+        kwargs["mode"] = Mode(kwargs["mode"])
+        rejected = {k.removeprefix("rejected_"): int(v) for k, v in doc.items() if k.startswith("rejected_")}
+        return cls(**kwargs, rejected=rejected)
 
 
 class ControllerLoop:

@@ -12,7 +12,7 @@ from rclpy.serialization import serialize_message
 
 from sava_ros.bag import load_schema
 from sava_ros.bag.cdr import JOINT_STATE, JointStateDecoder, decode_joint_state
-from sava_ros.nodes.runtime import joint_state
+from sava_ros.nodes.messages import joint_state
 
 _SCHEMA = load_schema(JOINT_STATE)
 GENERIC = DecoderFactory().decoder_for(

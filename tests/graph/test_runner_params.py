@@ -3,10 +3,16 @@ its run summary."""
 
 from __future__ import annotations
 
+import dataclasses
+import os
+from pathlib import Path
+
 from sava_ros.cli.graph import format_summary
-from sava_ros.graph.runner import GraphConfig, params_document
+from sava_ros.contract import Mode, RunInfo
+from sava_ros.graph.runner import GraphConfig, GraphRun, NodeSummary, params_document, with_rt_preset
 from sava_ros.models.params import PlantParams
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
+from sava_ros.sim.loops import PlantSummary
 
 
 def config(recorder: bool, mode: str = "lockstep") -> GraphConfig:
@@ -19,16 +25,17 @@ def config(recorder: bool, mode: str = "lockstep") -> GraphConfig:
     )
 
 
-def test_params_document_sections_and_sim_time() -> None:
-    doc = params_document(config(False))
+def test_params_document_sections_and_summary_paths(tmp_path: Path) -> None:
+    doc = params_document(config(False), tmp_path)
     assert doc["/**"]["ros__parameters"]["model"] == "iso"
     assert doc["/**"]["ros__parameters"]["vehicle"]["m_s"] == 270.0
     assert doc["/sava_plant"]["ros__parameters"]["duration"] == 2.0
-    assert "use_sim_time" not in doc["/sava_plant"]["ros__parameters"]  # the plant owns /clock
-    assert doc["/sava_controller"]["ros__parameters"]["use_sim_time"] is True
+    # the nodes run on the messages' stamps, not on /clock: nobody is told to use sim time
+    assert all("use_sim_time" not in sec["ros__parameters"] for sec in doc.values())
+    assert doc["/sava_plant"]["ros__parameters"]["summary_path"] == str(tmp_path / "plant.json")
+    assert doc["/sava_road"]["ros__parameters"]["summary_path"] == str(tmp_path / "road.json")
     assert "/sava_recorder" not in doc
-    rt = params_document(config(False, "realtime"))
-    assert rt["/sava_road"]["ros__parameters"]["use_sim_time"] is False
+    assert params_document(config(False))["/sava_plant"]["ros__parameters"]["summary_path"] == ""
 
 
 def test_a_recording_makes_every_publisher_wait_for_the_recorder() -> None:
@@ -40,23 +47,88 @@ def test_a_recording_makes_every_publisher_wait_for_the_recorder() -> None:
     assert rec["/sava_recorder"]["ros__parameters"]["path"] == "/tmp/x"
 
 
+def test_every_recording_of_the_runner_carries_the_run_description() -> None:
+    cfg = config(True)
+    text = params_document(cfg)["/sava_recorder"]["ros__parameters"]["run_info"]
+    info = RunInfo.from_json(text)
+    assert info == cfg.run_info() and info.params == PlantParams.default("iso") and info.mode is Mode.LOCKSTEP
+
+
+def test_the_rt_preset_splits_the_loop_from_the_rest() -> None:
+    cfg = with_rt_preset(config(True, "realtime"))
+    assert cfg.plant.rt.priority > cfg.controller.rt.priority > cfg.road.rt.priority > 0
+    assert cfg.recorder is not None and cfg.recorder.rt.priority == 0  # its bursts must not starve the loop
+    assert cfg.plant.rt.cpus == cfg.controller.rt.cpus
+    if len(os.sched_getaffinity(0)) > 1:
+        assert set(cfg.road.rt.cpus).isdisjoint(cfg.plant.rt.cpus)
+    doc = params_document(cfg)
+    assert doc["/sava_plant"]["ros__parameters"]["rt"]["priority"] == 80
+    assert doc["/sava_plant"]["ros__parameters"]["rt"]["lock_memory"] is True
+
+
+def run_of(**plant: object) -> GraphRun:
+    base = PlantSummary.from_dict(
+        {
+            "mode": "realtime",
+            "steps": 2000,
+            "sim_time_s": 2.0,
+            "wall_s": 2.01,
+            "steps_per_s": 995.0,
+            "deadline_misses": 3,
+            "deadline_miss_rate": 0.0015,
+            "stale_commands": 0,
+            "road_stale_steps": 0,
+            "periods_with_command": 1990,
+            "periods_without_command": 9,
+            "period_without_command_rate": 0.0045,
+            "latency_p50_ms": 1.2,
+            "latency_p99_ms": 2.5,
+            "latency_max_ms": 9.0,
+            "commands_accepted": 1990,
+            "commands_clamped": 0,
+            "watchdog_timeouts": 0,
+            "guard_state": "ok",
+            "rejected_non-finite": 2,
+        }
+    )
+    node = NodeSummary(
+        node="sava_plant",
+        ending="finished",
+        cpu_s=0.5,
+        wall_s=2.0,
+        sent={"/sava/state": 2000},
+        taken={},
+        tick=None,
+        runtime={},
+        report={},
+    )
+    return GraphRun(plant=dataclasses.replace(base, **plant), nodes={"plant": node}, domain_id=42)
+
+
 def test_graph_summary_warns_about_a_run_on_a_stale_road() -> None:
-    summary = {
-        "mode": "realtime",
-        "steps": 2000,
-        "sim_time_s": 2.0,
-        "wall_s": 2.01,
-        "steps_per_s": 995.0,
-        "latency_p50_ms": 1.2,
-        "latency_p99_ms": 2.5,
-        "latency_max_ms": 9.0,
-        "deadline_misses": 3,
-        "deadline_miss_rate": 0.0015,
-        "commands_accepted": 1990,
-        "watchdog_timeouts": 0,
-        "domain_id": 42,
-        "road_stale_steps": 0,
-    }
-    assert "WARNING" not in format_summary(summary)
-    text = format_summary({**summary, "road_stale_steps": 412})
-    assert text.splitlines()[1].startswith("WARNING: 412 steps ran on a stale road sample")
+    text = format_summary(run_of())
+    assert "WARNING" not in text and "CPU per period [us]: plant 250" in text
+    assert "periods without their command by the next tick: 9 (0.450 %)" in text
+    text = format_summary(run_of(road_stale_steps=412))
+    assert any(line.startswith("WARNING: 412 steps ran on a stale road sample") for line in text.splitlines())
+
+
+def test_plant_summary_round_trips_through_its_diagnostics_values() -> None:
+    s = run_of().plant
+    assert PlantSummary.from_dict(s.diagnostics()) == s and s.rejected == {"non-finite": 2}
+
+
+def test_unrecorded_counts_what_the_bag_lacks() -> None:
+    run = run_of()
+    rec = NodeSummary(
+        node="sava_recorder",
+        ending="signal SIGINT",
+        cpu_s=0.1,
+        wall_s=2.0,
+        sent={},
+        taken={},
+        tick=None,
+        runtime={},
+        report={"recorded": {"/sava/state": 1998}},
+    )
+    assert dataclasses.replace(run, nodes={**run.nodes, "recorder": rec}).unrecorded() == {"/sava/state": 2}

@@ -14,7 +14,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from sava_ros.nodes.runtime import joint_state
+from sava_ros.nodes.messages import joint_state
 
 
 def main() -> None:

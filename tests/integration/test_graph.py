@@ -62,8 +62,9 @@ def recorded(bag: Path, topic: str) -> list[JointArrays]:
 def test_lockstep_is_deterministic_and_equals_offline(tmp_path: Path) -> None:
     runs = []
     for name in ("a", "b"):
-        summary = run_graph(config(tmp_path / name))
-        assert summary["steps"] == 500 and summary["stale_commands"] == 0
+        run = run_graph(config(tmp_path / name))
+        assert run.plant.steps == 500 and run.plant.stale_commands == 0
+        assert run.unrecorded() == {}  # every message a node sent is in the bag
         runs.append(recorded(tmp_path / name, "/sava/state"))
     a, b = runs
     assert len(a) == len(b) == 500
@@ -85,8 +86,8 @@ def test_lockstep_is_deterministic_and_equals_offline(tmp_path: Path) -> None:
 
 
 def test_single_process_graph_equals_offline_iso(tmp_path: Path) -> None:
-    summary = run_graph(config(tmp_path / "s", model="iso", road="swell"), single_process=True)
-    assert summary["steps"] == 500
+    run = run_graph(config(tmp_path / "s", model="iso", road="swell"), single_process=True)
+    assert run.plant.steps == 500 and run.unrecorded() == {}
     p = PlantParams.default("iso")
     offline = simulate(p, make_road("swell", duration=0.5), make_controller("lyapunov", p, "both"), duration=0.5)
     x = np.array([unpack_state(layout_for("iso"), s) for s in recorded(tmp_path / "s", "/sava/state")])
@@ -94,11 +95,16 @@ def test_single_process_graph_equals_offline_iso(tmp_path: Path) -> None:
 
 
 def test_realtime_1khz_keeps_sim_time_on_the_wall_clock(tmp_path: Path) -> None:
-    summary = run_graph(config(tmp_path / "rt", mode="realtime", duration=2.0))
-    assert summary["steps"] == 2000 and summary["sim_time_s"] == pytest.approx(2.0)
-    assert summary["wall_s"] >= 1.99  # never runs ahead of real time
-    assert 0.0 <= summary["deadline_miss_rate"] < 1.0
-    assert summary["commands_accepted"] > 0 and np.isfinite(summary["latency_p50_ms"])
+    run = run_graph(config(tmp_path / "rt", mode="realtime", duration=2.0))
+    s = run.plant
+    assert s.steps == 2000 and s.sim_time_s == pytest.approx(2.0)
+    assert s.wall_s >= 1.99  # never runs ahead of real time
+    assert 0.0 <= s.deadline_miss_rate < 1.0
+    assert s.commands_accepted > 0 and np.isfinite(s.latency_p50_ms)
+    ticks = run.nodes["plant"].sent["/sava/state"]  # one state per tick; a late tick catches up several steps
+    assert s.steps - s.deadline_misses <= ticks <= s.steps
+    assert s.periods_with_command + s.periods_without_command == ticks - 1  # every tick after the first checks
+    assert run.unrecorded() == {}
     states = recorded(tmp_path / "rt", "/sava/state")
     assert len(states) > 100
 

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from sava_ros.bag import open_bag
-from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
-from sava_ros.graph.runner import parse_summary
+from sava_ros.graph.launcher import NodeSpec, node_argv
+from sava_ros.graph.runner import NodeSummary
 
 #: The plant's watchdog in the fault tests [s]: larger than the default 5 ms so that a loaded 2-core
 #: machine running four Python nodes at 1 kHz does not trip it during normal operation.
@@ -50,28 +50,32 @@ def controller_spec(*, subscribers: int = 1) -> NodeSpec:
     )
 
 
-def plant_spec(duration: float, *, subscribers: int = 1, finishes: bool = True) -> NodeSpec:
-    return NodeSpec(
-        "plant",
-        node_argv(
-            "sava_ros.nodes.plant",
-            params={
-                "mode": "realtime",
-                "duration": duration,
-                "command_timeout": COMMAND_TIMEOUT_S,
-                "min_state_subscribers": subscribers,
-                "start_timeout": 60.0,
-            },
-        ),
-        finishes=finishes,
-    )
+def plant_spec(
+    duration: float, *, subscribers: int = 1, finishes: bool = True, summary: Path | None = None
+) -> NodeSpec:
+    params: dict[str, Any] = {
+        "mode": "realtime",
+        "duration": duration,
+        "command_timeout": COMMAND_TIMEOUT_S,
+        "min_state_subscribers": subscribers,
+        "start_timeout": 60.0,
+    }
+    if summary is not None:
+        params["summary_path"] = str(summary)
+    return NodeSpec("plant", node_argv("sava_ros.nodes.plant", params=params), finishes=finishes)
 
 
-def graph_specs(bag: Path | None, duration: float) -> list[NodeSpec]:
-    """Recorder (if ``bag``), road, controller, plant: the realtime graph at 1 kHz."""
+def graph_specs(bag: Path | None, duration: float, *, summary: Path | None = None) -> list[NodeSpec]:
+    """Recorder (if ``bag``), road, controller, plant (its run summary to ``summary``): the realtime graph
+    at 1 kHz."""
     subs = 2 if bag is not None else 1
     rec = [recorder_spec(bag)] if bag is not None else []
-    return [*rec, road_spec(duration), controller_spec(subscribers=subs), plant_spec(duration, subscribers=subs)]
+    return [
+        *rec,
+        road_spec(duration),
+        controller_spec(subscribers=subs),
+        plant_spec(duration, subscribers=subs, summary=summary),
+    ]
 
 
 def vm_rss_kib(pid: int) -> int | None:
@@ -151,7 +155,7 @@ def count_states(
     from sensor_msgs.msg import JointState
 
     from sava_ros.contract import STATE
-    from sava_ros.nodes.runtime import qos_profile
+    from sava_ros.nodes.messages import qos_profile
 
     node = rclpy.create_node("state_watch", context=context)
     got = [0]
@@ -196,8 +200,9 @@ def diagnostics(bag: Path, name: str, *, strict: bool = True) -> list[tuple[int,
     return out
 
 
-def plant_summary(graph: Launcher) -> dict[str, Any]:
-    return parse_summary(graph.tail("plant"))
+def plant_summary(path: Path) -> dict[str, Any]:
+    """The figures of the plant's run summary file (``summary_path``)."""
+    return NodeSummary.load(path).report
 
 
 def state_valves(bag: Path, *, strict: bool = True) -> tuple[np.ndarray, np.ndarray]:

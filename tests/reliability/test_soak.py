@@ -39,7 +39,8 @@ START_ALLOWANCE_S = 60.0
 
 def soak(tmp_path: Path, launch: Callable[..., Launcher], duration: float) -> None:
     bag = tmp_path / "soak"
-    graph = launch(graph_specs(bag, duration))
+    summary_file = tmp_path / "plant.json"
+    graph = launch(graph_specs(bag, duration, summary=summary_file))
     with RssSampler(graph.pids) as rss:
         deadline = time.monotonic() + START_ALLOWANCE_S
         while not any("running" in line for line in graph.tail("plant")) and time.monotonic() < deadline:
@@ -49,7 +50,7 @@ def soak(tmp_path: Path, launch: Callable[..., Launcher], duration: float) -> No
         graph.wait(timeout=duration + START_ALLOWANCE_S)
         t_end = rss.now()
         time.sleep(TAIL_S)
-    summary = plant_summary(graph)
+    summary = plant_summary(summary_file)
     codes = graph.stop()
     assert codes["recorder"] == 0, graph.tail("recorder")
 

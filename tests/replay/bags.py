@@ -29,8 +29,7 @@ from sava_ros.contract import (
 )
 from sava_ros.control import make_controller
 from sava_ros.models.params import PlantParams
-from sava_ros.nodes.messages import to_msg
-from sava_ros.nodes.runtime import clock_msg, time_msg
+from sava_ros.nodes.messages import clock_msg, time_msg, to_msg
 from sava_ros.road import make_road
 from sava_ros.sim.result import SimResult
 from sava_ros.sim.simulate import simulate

@@ -11,26 +11,19 @@ import sys
 import time
 from typing import Any
 
-from rclpy.node import Node
-
 from sava_ros.contract import CLOCK, DIAGNOSTICS, ROAD, STATE, VALVE_CMD
-from sava_ros.nodes.recorder import message_class
-from sava_ros.nodes.runtime import qos_profile, run_node, stamp_ns
+from sava_ros.nodes.messages import stamp_ns
+from sava_ros.nodes.runtime import LoopNode, run_node
 
 TOPICS = (STATE, ROAD, VALVE_CMD, CLOCK, DIAGNOSTICS)
 
 
-class Counter(Node):
+class Counter(LoopNode):
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("replay_counter")
         self.heard: dict[str, list[list[int]]] = {t.name: [] for t in TOPICS}
         for topic in TOPICS:
-            self.create_subscription(
-                message_class(topic.type),
-                topic.name,
-                lambda msg, name=topic.name: self.on_msg(name, msg),
-                qos_profile(topic.qos),
-            )
+            self.add_input(topic, lambda msg, _info, name=topic.name: self.on_msg(name, msg), raw=False)
         print("READY", flush=True)
 
     def on_msg(self, name: str, msg: Any) -> None:

@@ -1,7 +1,7 @@
 """Small nodes the ROS tests start as processes: ``python helper_node.py MODE --ros-args ...``.
 
-They exercise the runtime layer exactly as a real node module does (``run_node`` + dataclass parameters +
-contract topics) without depending on the physics core.
+They exercise the node runtime exactly as a real node module does (``LoopNode`` on ``run_node`` + dataclass
+parameters + contract topics) without depending on the physics core.
 """
 
 from __future__ import annotations
@@ -15,21 +15,13 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-import rclpy
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from sava_ros.contract import STATE
 from sava_ros.errors import ParameterError, SavaError
-from sava_ros.nodes.runtime import (
-    TEARDOWN_TIMEOUT_S,
-    declare_dataclass_parameters,
-    joint_arrays,
-    joint_state,
-    qos_profile,
-    read_dataclass_parameters,
-    run_node,
-)
+from sava_ros.nodes.messages import joint_arrays, joint_state
+from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
+from sava_ros.nodes.runtime import TEARDOWN_TIMEOUT_S, LoopNode, run_node
 
 
 class Mode(enum.Enum):
@@ -57,62 +49,62 @@ class DemoParams:
     verbose: bool = False
 
 
-class ParamsNode(Node):
-    """Declares DemoParams, prints what it read as one JSON line, then ends the process cleanly."""
+class ParamsNode(LoopNode):
+    """Declares DemoParams, prints what it read as one JSON line, then ends its run."""
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("params_node")
         declare_dataclass_parameters(self, DemoParams)
         params = read_dataclass_parameters(self, DemoParams)
         print("PARAMS " + json.dumps(dataclasses.asdict(params), default=lambda v: v.value), flush=True)
-        self.create_timer(0.0, rclpy.try_shutdown)
+        self.every(1.0, self.finish, first_in_s=0.0)
 
 
-class TalkerNode(Node):
+class TalkerNode(LoopNode):
     """Publishes a JointState on the state topic every 50 ms, with a counter in position[0]."""
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("talker")
-        self.pub = self.create_publisher(JointState, STATE.name, qos_profile(STATE.qos))
+        self.pub = self.add_publisher(STATE)
         self.n = 0
-        self.create_timer(0.05, self.tick)
+        self.every(0.05, self.tick)
 
     def tick(self) -> None:
         self.n += 1
         self.pub.publish(joint_state(["a", "b"], [float(self.n), 0.5], [], [], stamp_ns=self.n))
 
 
-class ListenerNode(Node):
-    """Prints one ``HEARD`` line per JointState received on the state topic."""
+class ListenerNode(LoopNode):
+    """Prints one ``HEARD`` line per JointState received on the state topic (a deserializing input)."""
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("listener")
-        self.create_subscription(JointState, STATE.name, self.on_msg, qos_profile(STATE.qos))
+        self.add_input(STATE, self.on_msg, raw=False)
 
-    def on_msg(self, msg: JointState) -> None:
+    def on_msg(self, msg: JointState, _info: dict[str, int]) -> None:
         names, pos, _vel, _eff, stamp = joint_arrays(msg)
         print(f"HEARD {','.join(names)} {pos[0]:g} {stamp}", flush=True)
 
 
-class FailingNode(Node):
-    """Raises a SavaError from a timer callback: run_node must end it with one line and code 2."""
+class FailingNode(LoopNode):
+    """Raises a SavaError from its housekeeping: run_node must end it with one line and code 2."""
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("failing")
-        self.create_timer(0.05, self.tick)
+        self.every(0.05, self.tick)
 
     def tick(self) -> None:
         raise SavaError("valve driver lost its serial port; reconnect it and restart")
 
 
-class HungTeardownNode(Node):
+class HungTeardownNode(LoopNode):
     """Ends its run at once, then hangs in destroy_node: in a sleep (GIL released) or, with ``gil``, in a C
     call that holds the GIL (ctypes.PyDLL), as a hung DDS teardown might."""
 
     def __init__(self, args: list[str] | None = None, *, gil: bool = False) -> None:
         super().__init__("hung_teardown")
         self.gil = gil
-        self.create_timer(0.0, rclpy.try_shutdown)
+        self.every(1.0, self.finish, first_in_s=0.0)
 
     def destroy_node(self) -> None:
         print("TEARDOWN", flush=True)
@@ -121,13 +113,13 @@ class HungTeardownNode(Node):
         time.sleep(60)
 
 
-class SlowReleaseNode(Node):
+class SlowReleaseNode(LoopNode):
     """Ends its run at once; its ``release()`` (a resource it owns) takes longer than the teardown deadline."""
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("slow_release")
         self.released = 0
-        self.create_timer(0.0, rclpy.try_shutdown)
+        self.every(1.0, self.finish, first_in_s=0.0)
 
     def release(self) -> None:
         time.sleep(1.5 * TEARDOWN_TIMEOUT_S)

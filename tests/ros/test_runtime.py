@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import enum
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
 from rcl_interfaces.msg import ParameterType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
@@ -18,19 +16,9 @@ from sensor_msgs.msg import JointState
 
 from sava_ros.contract import ALL_TOPICS, ESTOP
 from sava_ros.errors import ParameterError
-from sava_ros.nodes.runtime import (
-    clock_msg,
-    create_clock_publisher,
-    declare_dataclass_parameters,
-    joint_arrays,
-    joint_state,
-    now_ns,
-    qos_profile,
-    read_dataclass_parameters,
-    uses_sim_time,
-)
+from sava_ros.nodes.messages import joint_arrays, joint_state, qos_profile
+from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from tests.ros.helper_node import DemoParams, Mode, Vehicle
-from tests.ros.ros_support import DISCOVERY_TIMEOUT_S
 
 pytestmark = pytest.mark.ros
 
@@ -162,24 +150,3 @@ def test_unsupported_field_type_is_the_authors_bug(rclpy_context) -> None:
             declare_dataclass_parameters(node, Unsupported)
     finally:
         node.destroy_node()
-
-
-def test_sim_time_node_follows_clock(rclpy_context) -> None:
-    owner = make_node(rclpy_context, "clock_owner")
-    user = make_node(rclpy_context, "sim_user", use_sim_time=True)
-    exe = SingleThreadedExecutor(context=rclpy_context)
-    exe.add_node(owner)
-    exe.add_node(user)
-    try:
-        assert uses_sim_time(user) and not uses_sim_time(owner)
-        assert now_ns(user) == 0  # no /clock yet
-        pub = create_clock_publisher(owner)
-        deadline = time.monotonic() + DISCOVERY_TIMEOUT_S
-        while now_ns(user) != 1_234_567_890 and time.monotonic() < deadline:
-            pub.publish(clock_msg(1_234_567_890))
-            exe.spin_once(timeout_sec=0.05)
-        assert now_ns(user) == 1_234_567_890
-    finally:
-        exe.shutdown()
-        owner.destroy_node()
-        user.destroy_node()

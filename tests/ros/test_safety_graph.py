@@ -85,7 +85,7 @@ def wait_for_states(context: object, n: int, timeout: float = 60.0) -> None:
     from sensor_msgs.msg import JointState
 
     from sava_ros.contract import STATE
-    from sava_ros.nodes.runtime import qos_profile
+    from sava_ros.nodes.messages import qos_profile
 
     node = rclpy.create_node("state_watch", context=context)
     got: list[int] = []
@@ -147,7 +147,7 @@ def test_bad_commands_never_reach_the_valves(
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from sava_ros.nodes.runtime import joint_state, qos_profile
+    from sava_ros.nodes.messages import joint_state, qos_profile
 
     bag = tmp_path / "bag"
     graph = launch(plant_specs(bag, 2.0, 1))

@@ -29,7 +29,7 @@ def drive(context: object, *, command: np.ndarray, seconds: float, then_silent: 
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
-    from sava_ros.nodes.runtime import joint_state, qos_profile
+    from sava_ros.nodes.messages import joint_state, qos_profile
 
     node = rclpy.create_node("driver_test", context=context)
     states: list[tuple[float, list[float]]] = []

@@ -37,8 +37,8 @@ from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics
 from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
-from sava_ros.runconfig import PlantRunConfig
 from sava_ros.plant.step import Plant
+from sava_ros.runconfig import PlantRunConfig
 from sava_ros.sim.loops import PlantLoop
 
 #: Lockstep: how long the plant waits for a period's road sample before it repeats the /clock tick.

@@ -79,9 +79,10 @@ def apply_hygiene(
             )
     if lock_memory:
         if libc is None or libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
-            err = ctypes.get_errno() if libc is not None else 0
+            errno = ctypes.get_errno() if libc is not None else 0
             report.refused.append(
-                f"mlockall: {os.strerror(err) if err else 'no libc'} (needs CAP_IPC_LOCK or a large enough ulimit -l)"
+                f"mlockall: {os.strerror(errno) if errno else 'no libc'} (needs CAP_IPC_LOCK or a large enough "
+                "ulimit -l)"
             )
         else:
             report.applied.append("mlockall")

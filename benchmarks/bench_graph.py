@@ -1,26 +1,133 @@
-"""Benchmark of the node graph (no recording): lockstep steps per second in separate processes and in one
-process, and in realtime mode at 500 Hz and 1 kHz control the state-to-command latency p50/p99/max and the
-deadline-miss rate. The baseline of the same run is the offline simulator (``simulate``) on the same
-problem: the lockstep rows print how many times slower than the compiled loop the graph is.
+"""Benchmark of the node graph on the node runtime, recorder on, beside a bare rclpy round trip of the same run.
 
-Run: .venv/bin/python benchmarks/bench_graph.py [--duration S]
+Baseline (measured first, in the same run): two processes, one publishes a 13-entry JointState as
+serialized bytes, the other echoes it back, both on a bare wait-set loop (``_rclpy.WaitSet`` +
+``take_message``, rclpy's own ``wait_for_message`` pattern): the floor of one cross-process round trip
+here. Every graph figure is printed with its ratio to it.
+
+Cases (all with the recorder, as a user runs the graph):
+- lockstep across processes and composed in one process: steps/s (a lockstep step is one state ->
+  command round trip plus the plant's step), ratio = steps/s / baseline round trips/s;
+- realtime at 500 Hz, 1 kHz and 2 kHz for ``--rt-duration`` s with the ``--rt`` hygiene preset (and 1 kHz
+  without it): state-to-command latency p50/p99 (the command's receive time minus the answered state's
+  stamp), the share of periods whose command had not arrived by the next tick, deadline misses, the
+  plant's tick lateness p99, messages sent but missing from the bag, and each node's CPU per period.
+
+Run on a quiet machine (check ``uptime`` first; the load is printed):
+    .venv/bin/python benchmarks/bench_graph.py [--duration 10] [--rt-duration 60] [--rates 500 1000 2000]
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import statistics
+import struct
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-from sava_ros.control import make_controller
-from sava_ros.graph.runner import GraphConfig, run_graph
+from sava_ros.graph.domain import allocate_domain
+from sava_ros.graph.launcher import Launcher, NodeSpec
+from sava_ros.graph.runner import GraphConfig, GraphRun, run_graph, with_rt_preset
 from sava_ros.models.params import PlantParams
-from sava_ros.road import make_road
-from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RoadRunConfig
-from sava_ros.sim.simulate import simulate
+from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
+
+ROUNDS = 3000
+N_ENTRIES = 13
 
 
-def config(mode: str, duration: float, rate_hz: float) -> GraphConfig:
+# ------------------------------------------------------------------------------------ baseline
+
+
+def _bare_loop(role: str, rounds: int) -> None:
+    """One side of the bare round trip (a child process for the echo, this process for the driver)."""
+    import numpy as np
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from sava_ros.contract import CONTROL_QOS, STATE, VALVE_CMD
+    from sava_ros.nodes.messages import joint_state, qos_profile
+
+    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = rclpy.create_node(f"bench_bare_{role}")
+    qos = qos_profile(CONTROL_QOS)
+    ping, pong = (STATE.name, VALVE_CMD.name) if role == "driver" else (VALVE_CMD.name, STATE.name)
+    pub = node.create_publisher(JointState, ping, qos)
+    sub = node.create_subscription(JointState, pong, lambda _m: None, qos, raw=True)
+    ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+    names = [f"j{i}" for i in range(N_ENTRIES)]
+    data = serialize_message(joint_state(names, np.arange(N_ENTRIES) * 1.0, np.ones(N_ENTRIES), np.ones(N_ENTRIES)))
+    h, ph = sub.handle, pub.handle
+
+    def take(timeout_ns: int) -> bytes | None:
+        ws.clear_entities()
+        ws.add_subscription(h)
+        ws.wait(timeout_ns)
+        got = h.take_message(JointState, True)
+        return None if got is None else got[0]
+
+    def ping(k: int) -> bytes:
+        buf = bytearray(data)
+        struct.pack_into("<I", buf, 8, k)  # header.stamp.nanosec carries the round's number
+        return bytes(buf)
+
+    try:
+        if role == "echo":  # sends back what it got, bytes untouched
+            while True:
+                if (got := take(5_000_000_000)) is not None:
+                    ph.publish_raw(got)
+        else:
+            while pub.get_subscription_count() < 1 or node.count_publishers(pong) < 1:
+                time.sleep(0.05)
+            while take(200_000_000) is None:  # the first answer proves the echo's subscription is matched
+                ph.publish_raw(ping(0))
+            time.sleep(0.2)
+            while take(0) is not None:  # answers to the repeated first pings
+                pass
+            periods = []
+            for k in range(1, rounds + 1):
+                t0 = time.perf_counter_ns()
+                ph.publish_raw(ping(k))
+                while (got := take(1_000_000_000)) is None or struct.unpack_from("<I", got, 8)[0] != k:
+                    if got is None:
+                        raise RuntimeError(f"no answer to round {k} within 1 s")
+                periods.append(time.perf_counter_ns() - t0)
+            print(" ".join(str(p) for p in periods), flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def bare_round_trip(rounds: int) -> tuple[float, float, float]:
+    """(round trips/s, p50 us, p99 us) of the bare two-process wait-set round trip."""
+    import subprocess
+
+    with allocate_domain() as lease:
+        env = lease.env()
+        echo = NodeSpec("echo", (sys.executable, __file__, "--bare", "echo"))
+        with Launcher([echo], env=env, sink=lambda _line: None):
+            out = subprocess.run(
+                [sys.executable, __file__, "--bare", "driver", "--rounds", str(rounds)],
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=120,
+                check=True,
+            ).stdout
+    periods = sorted(int(p) for p in out.split()[rounds // 10 :])
+    mean = statistics.fmean(periods)
+    return 1e9 / mean, periods[len(periods) // 2] / 1e3, periods[int(0.99 * (len(periods) - 1))] / 1e3
+
+
+# --------------------------------------------------------------------------------------- graph
+
+
+def config(mode: str, duration: float, rate_hz: float, bag: Path) -> GraphConfig:
     base = PlantParams()
     params = base.replace(
         integration=dataclasses.replace(
@@ -29,39 +136,68 @@ def config(mode: str, duration: float, rate_hz: float) -> GraphConfig:
     )
     return GraphConfig(
         params=params,
-        plant=PlantRunConfig(mode=mode, duration=duration),
-        controller=ControllerRunConfig(mode=mode),
+        plant=PlantRunConfig(mode=mode, duration=duration, command_timeout=max(0.005, 5.0 / rate_hz)),
+        controller=ControllerRunConfig(mode=mode, max_state_age=max(0.005, 5.0 / rate_hz)),
         road=RoadRunConfig(mode=mode, road="white-noise", duration=duration, rate_hz=rate_hz),
+        recorder=RecorderRunConfig(path=str(bag)),
     )
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--duration", type=float, default=5.0, help="simulated seconds per run")
+def cpu_text(run: GraphRun) -> str:
+    return ", ".join(f"{k} {v:.0f}" for k, v in run.cpu_per_period_us().items())
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds of each lockstep run")
+    ap.add_argument("--rt-duration", type=float, default=60.0, help="seconds of each realtime run")
+    ap.add_argument("--rates", type=float, nargs="+", default=[500.0, 1000.0, 2000.0])
+    ap.add_argument("--rounds", type=int, default=ROUNDS)
+    ap.add_argument("--bare", choices=["echo", "driver"], help=argparse.SUPPRESS)
     args = ap.parse_args()
-    p = PlantParams()
-    road = make_road("white-noise", duration=args.duration)
-    ctrl = make_controller("lyapunov", p, "both")
-    simulate(p, road, ctrl, duration=args.duration)
-    t0 = time.perf_counter()
-    simulate(p, road, ctrl, duration=args.duration)
-    offline = round(args.duration * 1000) / (time.perf_counter() - t0)
-    print(f"baseline: offline simulate, {offline:,.0f} steps/s")
-    quiet = lambda line: None  # noqa: E731
-    for label, single in (("lockstep, separate processes", False), ("lockstep, one process", True)):
-        s = run_graph(config("lockstep", args.duration, 1000.0), sink=quiet, single_process=single)
-        print(
-            f"{label:32s} {s['steps_per_s']:8.0f} steps/s  (offline is {offline / s['steps_per_s']:,.0f}x faster); "
-            f"round trip p50 {s['latency_p50_ms']} ms p99 {s['latency_p99_ms']} ms"
-        )
-    for rate in (500.0, 1000.0):
-        s = run_graph(config("realtime", args.duration, rate), sink=quiet)
-        print(
-            f"realtime {rate:6.0f} Hz: latency p50 {s['latency_p50_ms']} ms, p99 {s['latency_p99_ms']} ms, "
-            f"max {s['latency_max_ms']} ms; deadline misses {s['deadline_misses']} of {s['steps']} "
-            f"({100 * s['deadline_miss_rate']:.2f} %); commands {s['commands_accepted']}"
-        )
+    if args.bare:
+        _bare_loop(args.bare, args.rounds)
+        return 0
+    quiet = lambda _line: None  # noqa: E731
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs at start")
+    rate, p50, p99 = bare_round_trip(args.rounds)
+    print(
+        f"baseline: bare rclpy round trip (2 processes, wait sets, raw {N_ENTRIES}-entry JointState): "
+        f"{rate:,.0f} round trips/s, p50 {p50:.0f} us, p99 {p99:.0f} us"
+    )
+    with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
+        for label, single in (("lockstep, separate processes", False), ("lockstep, composed (one process)", True)):
+            run = run_graph(
+                config("lockstep", args.duration, 1000.0, Path(tmp) / label.split()[1]),
+                sink=quiet,
+                single_process=single,
+            )
+            s = run.plant
+            print(
+                f"{label:34s} {s.steps_per_s:8,.0f} steps/s = {s.steps_per_s / rate:.2f} x baseline; round trip "
+                f"p50 {1e3 * s.latency_p50_ms:.0f} us ({1e3 * s.latency_p50_ms / p50:.2f} x), p99 "
+                f"{1e3 * s.latency_p99_ms:.0f} us; unrecorded {sum(run.unrecorded().values())}; CPU/period us: "
+                f"{cpu_text(run)}"
+            )
+        cases = [(r, True) for r in args.rates] + [(1000.0, False)]
+        for hz, hygiene in cases:
+            cfg = config("realtime", args.rt_duration, hz, Path(tmp) / f"rt_{hz:g}_{hygiene}")
+            run = run_graph(with_rt_preset(cfg) if hygiene else cfg, sink=quiet)
+            s = run.plant
+            tick = run.nodes["plant"].tick or {}
+            print(
+                f"realtime {hz:6.0f} Hz{' --rt' if hygiene else '     '}: latency p50 {1e3 * s.latency_p50_ms:.0f} us "
+                f"({1e3 * s.latency_p50_ms / p50:.2f} x baseline) p99 {1e3 * s.latency_p99_ms:.0f} us "
+                f"({1e3 * s.latency_p99_ms / p99:.2f} x) max {s.latency_max_ms:.2f} ms; periods without a command "
+                f"{s.periods_without_command} ({100 * s.period_without_command_rate:.3f} %); deadline misses "
+                f"{s.deadline_misses} ({100 * s.deadline_miss_rate:.3f} %); tick late p99 "
+                f"{1e3 * float(tick.get('tick_late_p99_ms', float('nan'))):.0f} us; unrecorded "
+                f"{sum(run.unrecorded().values())}; CPU/period us: {cpu_text(run)}; "
+                f"hygiene: {run.nodes['plant'].runtime.get('rt_applied')}"
+            )
+    print(f"load average {os.getloadavg()[0]:.2f} at the end")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -30,7 +30,12 @@ class RealtimeOptions(Validated):
         metadata={"unit": "-", "doc": "CPU affinity of the node process, e.g. [1] (empty: any CPU)", "source": "-"},
     )
     priority: int = param_field(
-        0, "-", "SCHED_FIFO priority of the loop thread, 1-99 (0: normal scheduling)", ge=0, le=99, source="-"
+        0,
+        "-",
+        "SCHED_FIFO priority of the node process (loop and DDS threads), 1-99 (0: normal scheduling)",
+        ge=0,
+        le=99,
+        source="-",
     )
     lock_memory: bool = field(
         default=False,

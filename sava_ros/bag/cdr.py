@@ -114,6 +114,7 @@ def decode_joint_state(data: bytes | bytearray | memoryview, cache: JointStateDe
 # --------------------------------------------------------------------------------------- encoding
 
 _ENCAPSULATION_LE = b"\x00\x01\x00\x00"  # CDR_LE, options 0
+_EMPTY_FRAME_ID = b"\x01\x00\x00\x00\x00"  # header.frame_id = "": length 1, the NUL
 
 
 def _align(n: int, k: int) -> int:
@@ -139,28 +140,32 @@ class JointStateCodec:
         out += b"\x00" * 8  # sec, nanosec
         out += _U32.pack(1) + b"\x00"  # frame_id = ""
         out += b"\x00" * _align(len(out), 4)
-        self._names_at = len(out)
-        out += _U32.pack(len(self.names))
+        # the bytes that carry meaning (counts, lengths, strings), as (start, end, bytes): padding between
+        # them is whatever the writer left (rclpy's serializer leaves garbage), so only these are compared
+        self._fixed: list[tuple[int, int, bytes]] = []
+        self._fixed_add(out, _U32.pack(len(self.names)))
         for name in self.names:
             raw = name.encode("utf-8") + b"\x00"
-            out += b"\x00" * _align(len(out), 4) + _U32.pack(len(raw)) + raw
-        self._names_end = len(out)
+            out += b"\x00" * _align(len(out), 4)
+            self._fixed_add(out, _U32.pack(len(raw)) + raw)
         offsets: list[int] = []
         for n in (n_position, n_velocity, n_effort):
-            out += b"\x00" * _align(len(out), 4) + _U32.pack(n)
+            out += b"\x00" * _align(len(out), 4)
+            self._fixed_add(out, _U32.pack(n))
             if n:
                 out += b"\x00" * _align(len(out), 8)
             offsets.append(len(out))
             out += b"\x00" * (8 * n)
         self.buffer = out
-        self._names_block = bytes(out[self._names_at : self._names_end])
-        self._view = memoryview(out)
+        sizes = (n_position, n_velocity, n_effort)
+        self._arrays = [(off, 8 * n) for n, off in zip(sizes, offsets, strict=True) if n]
         self.position, self.velocity, self.effort = (
-            np.frombuffer(out, dtype="<f8", count=n, offset=off)
-            for n, off in zip((n_position, n_velocity, n_effort), offsets, strict=True)
+            np.frombuffer(out, dtype="<f8", count=n, offset=off) for n, off in zip(sizes, offsets, strict=True)
         )
-        self._data = np.frombuffer(out, dtype=np.uint8)
-        self._doubles_at = offsets[0] if n_position else self._names_end
+
+    def _fixed_add(self, out: bytearray, field: bytes) -> None:
+        self._fixed.append((len(out), len(out) + len(field), field))
+        out += field
 
     @property
     def size(self) -> int:
@@ -173,14 +178,16 @@ class JointStateCodec:
         return bytes(self.buffer)
 
     def decode(self, data: bytes) -> int | None:
-        """Read ``data`` into the views if it has this codec's layout; returns its stamp [ns], else None."""
-        if len(data) < self.size or data[self._names_at : self._names_end] != self._names_block:
+        """Read ``data`` into the views if it has this codec's layout (an empty frame_id, the same names and
+        array lengths); returns its stamp [ns], else None."""
+        if len(data) < self.size or data[1] not in _LITTLE_ENDIAN_KINDS or data[12:17] != _EMPTY_FRAME_ID:
             return None
-        if data[1] not in _LITTLE_ENDIAN_KINDS:
-            return None
-        self._data[self._names_end : self.size] = np.frombuffer(
-            data, dtype=np.uint8, count=self.size - self._names_end, offset=self._names_end
-        )
+        for start, end, field in self._fixed:
+            if data[start:end] != field:
+                return None
+        buf = self.buffer
+        for off, n in self._arrays:
+            buf[off : off + n] = data[off : off + n]
         sec, nanosec = _STAMP.unpack_from(data, _HEADER)
         return int(sec * NS_PER_S + nanosec)
 

@@ -215,7 +215,10 @@ def declare_dataclass_parameters(
             nested = value if value is not dataclasses.MISSING else None
             names += declare_dataclass_parameters(node, hint, prefix=f"{name}.", defaults=nested, read_only=read_only)
             continue
-        initial = leaf.ros_type if value is dataclasses.MISSING else leaf.to_ros(value)
+        # an empty list cannot carry its element type through rclpy: declare it typed-but-unset instead, so
+        # that an override ([1], ["/a"]) is checked against the right type; reading it back gives the default
+        empty = value is not dataclasses.MISSING and leaf.item is not None and len(value) == 0
+        initial = leaf.ros_type if value is dataclasses.MISSING or empty else leaf.to_ros(value)
         try:
             node.declare_parameter(name, initial, _descriptor(leaf, read_only))
         except InvalidParameterTypeException as err:
@@ -242,6 +245,10 @@ def read_dataclass_parameters(node: Node, cls: type, *, prefix: str = "") -> Any
         try:
             value = node.get_parameter(name).value
         except ParameterUninitializedException as err:
+            default = _field_default(f)
+            if leaf.item is not None and default is not dataclasses.MISSING and len(default) == 0:
+                kwargs[f.name] = tuple(default)  # an empty list default (see declare_dataclass_parameters)
+                continue
             raise ParameterError(name, "is required and has no default") from err
         kwargs[f.name] = leaf.from_ros(value)
     try:

@@ -77,6 +77,8 @@ EXIT_BUG = 1
 MAX_SLEEP_NS = 50_000_000
 #: Deadlines closer than this are slept to with clock_nanosleep, farther ones waited for on the wait set.
 FINE_SLEEP_NS = 2_000_000
+#: How often the loop answers service requests (parameter services), between periods [ns].
+SERVICE_POLL_NS = 50_000_000
 #: At the end of a run, how long each publisher waits for its subscribers to acknowledge everything [s].
 ACK_TIMEOUT_S = 2.0
 #: On SIGINT / SIGTERM a node that drains (the recorder) keeps taking until nothing arrived for this long [s]
@@ -290,6 +292,7 @@ class Runtime:
         self.stop_signal: int | None = None
         self._waking: list[Input] = []
         self._services: list[Any] = []
+        self._services_due = 0
         self._wait_set: Any = None
         self.iterations = 0
         self.waits = 0
@@ -306,7 +309,8 @@ class Runtime:
     def inputs_changed(self) -> None:
         self._waking = [i for n in self.nodes for i in n.inputs if i.wake]
         self._services = [srv for n in self.nodes for srv in n.services]
-        self._wait_set = _rclpy.WaitSet(len(self._waking), 1, 0, 0, len(self._services), 0, self.context.handle)
+        self._wait_set = _rclpy.WaitSet(len(self._waking), 1, 0, 0, 0, 0, self.context.handle)
+        self._service_ws = _rclpy.WaitSet(0, 0, 0, 0, len(self._services), 0, self.context.handle)
 
     def request_stop(self, signum: int) -> None:
         """From any thread: end the loop (the signal handler calls this on SIGINT/SIGTERM)."""
@@ -378,6 +382,9 @@ class Runtime:
 
     def _run_housekeeping(self, gc_frozen: bool) -> None:
         now = monotonic_ns()
+        if now >= self._services_due:
+            self._serve_services()
+            self._services_due = now + SERVICE_POLL_NS
         for node in self.nodes:
             for task in node._every:
                 if now >= task.due_ns:
@@ -394,6 +401,7 @@ class Runtime:
 
     def _wait(self) -> None:
         tick, chore = self._next_due()
+        chore = min(chore, self._services_due) if chore is not None else self._services_due
         candidates = [t for t in (tick, chore) if t is not None]
         now = monotonic_ns()
         until = min(candidates) if candidates else now + MAX_SLEEP_NS
@@ -408,16 +416,24 @@ class Runtime:
         ws.clear_entities()
         for inp in self._waking:
             ws.add_subscription(inp._handle)
-        for srv in self._services:
-            ws.add_service(srv.handle)
         ws.add_guard_condition(self._stop_gc.handle)
         self.waits += 1
         ws.wait(max(0, until - now))
-        if self._services and (ready := ws.get_ready_entities("service")):
-            self._serve(set(ready))
 
-    def _serve(self, ready: set[int]) -> None:
-        """Answer the service requests that are in (parameter services: rare, and off the hot path)."""
+    def _serve_services(self) -> None:
+        """Answer the parameter (and type description) service requests that are in. Polled every
+        SERVICE_POLL_S between periods instead of waited on: they are rare, and each entity in the hot wait
+        set costs every wait (measured: ~40 us per lockstep step for a node's 7 services)."""
+        if not self._services:
+            return
+        ws = self._service_ws
+        ws.clear_entities()
+        for srv in self._services:
+            ws.add_service(srv.handle)
+        ws.wait(0)
+        ready = set(ws.get_ready_entities("service"))
+        if not ready:
+            return
         for srv in self._services:
             if srv.handle.pointer not in ready:
                 continue

@@ -4,7 +4,10 @@ Applied once, after set-up and before the loop starts, so that set-up may alloca
 fault in memory or wait for the garbage collector:
 
 - ``cpus``: CPU affinity of the process (every thread; DDS threads included);
-- ``priority``: SCHED_FIFO priority (1-99) for the loop thread only; DDS threads keep SCHED_OTHER;
+- ``priority``: SCHED_FIFO priority (1-99) for every thread of the process: the loop thread and the DDS
+  threads that deliver its messages (with the middleware left at SCHED_OTHER, a busy machine delays the
+  receive thread that wakes the loop, and the loop's own priority buys nothing; the threads block on
+  sockets and shared memory, so they cannot starve the CPU);
 - ``lock_memory``: ``mlockall(MCL_CURRENT | MCL_FUTURE)``: no page faults in the loop;
 - ``freeze_gc``: ``gc.freeze()`` moves every object of the set-up into a permanent generation and the
   automatic collector is turned off for the run; the loop calls :func:`collect_garbage` at a moment of
@@ -70,8 +73,9 @@ def apply_hygiene(
                 report.refused.append(f"cpu affinity {sorted(wanted)}: {err.strerror}")
     if priority:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))  # the calling thread only
-            report.applied.append(f"SCHED_FIFO priority {priority} (loop thread)")
+            for tid in _threads():
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            report.applied.append(f"SCHED_FIFO priority {priority} (loop and DDS threads)")
         except (OSError, ValueError) as err:
             why = err.strerror if isinstance(err, OSError) else str(err)
             report.refused.append(

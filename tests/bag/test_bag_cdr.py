@@ -79,3 +79,70 @@ def test_refuses_what_it_cannot_read() -> None:
     huge[20:24] = (2**31).to_bytes(4, "little")  # the name count: far more names than bytes
     with pytest.raises(ValueError):
         decode_joint_state(bytes(huge))
+
+
+# ---------------------------------------------------------------------- the hot path's codec
+
+
+layouts = st.tuples(  # CDR strings are NUL-terminated: a name cannot hold a NUL
+    st.lists(
+        st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)), max_size=12),
+        min_size=1,
+        max_size=9,
+        unique=True,
+    ),
+    st.sampled_from([(1, 1, 1), (1, 0, 0), (1, 1, 0), (0, 0, 0)]),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(layout=layouts, values=st.data(), stamp=st.integers(0, 2**31 * 10**9 - 1))
+def test_the_codec_encodes_what_rclpy_deserializes_and_decodes_what_rclpy_serializes(layout, values, stamp) -> None:
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from sava_ros.bag.cdr import JointStateCodec
+
+    names, (has_p, has_v, has_e) = layout
+    n = len(names)
+    codec = JointStateCodec(tuple(names), n * has_p, n * has_v, n * has_e)
+    arrays = [values.draw(st.lists(doubles, min_size=n * k, max_size=n * k)) for k in (has_p, has_v, has_e)]
+    codec.position[:], codec.velocity[:], codec.effort[:] = arrays
+    msg = deserialize_message(codec.encode(stamp), JointState)
+    assert list(msg.name) == names and msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == stamp
+    for got, want in zip((msg.position, msg.velocity, msg.effort), arrays, strict=True):
+        np.testing.assert_array_equal(np.array(got), np.array(want))
+    # and back: rclpy's bytes (other padding bytes) decode into a fresh codec's views
+    other = JointStateCodec(tuple(names), n * has_p, n * has_v, n * has_e)
+    assert other.decode(bytes(serialize_message(msg))) == stamp
+    for got, want in zip((other.position, other.velocity, other.effort), arrays, strict=True):
+        np.testing.assert_array_equal(got, np.array(want))
+
+
+def test_the_codec_refuses_another_layout_so_the_caller_matches_by_name() -> None:
+    from sava_ros.bag.cdr import JointStateCodec
+
+    codec = JointStateCodec(("valve_seat", "valve_suspension"), 2, 0, 0)
+    swapped = bytes(serialize_message(joint_state(["valve_suspension", "valve_seat"], [1.0, 2.0], stamp_ns=5)))
+    extra = bytes(serialize_message(joint_state(["valve_seat", "valve_suspension", "x"], [1.0, 2.0, 3.0])))
+    short = bytes(serialize_message(joint_state(["valve_seat"], [1.0])))
+    for data in (swapped, extra, short, b"", b"\x00\x00\x00\x00" + bytes(90)):
+        assert codec.decode(data) is None
+    assert codec.decode(bytes(serialize_message(joint_state(["valve_seat", "valve_suspension"], [1.0, 2.0])))) == 0
+
+
+def test_clock_and_bool_codecs_equal_rclpy() -> None:
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Bool
+
+    from sava_ros.bag.cdr import decode_bool, decode_clock, encode_bool, encode_clock
+
+    msg = deserialize_message(encode_clock(12_345_678_901), Clock)
+    assert (msg.clock.sec, msg.clock.nanosec) == (12, 345_678_901)
+    assert decode_clock(bytes(serialize_message(msg))) == 12_345_678_901
+    for value in (True, False):
+        assert deserialize_message(encode_bool(value), Bool).data is value
+        assert decode_bool(bytes(serialize_message(Bool(data=value)))) is value
+    with pytest.raises(ValueError):
+        decode_clock(b"\x00\x01")

@@ -97,6 +97,30 @@ class FailingNode(LoopNode):
         raise SavaError("valve driver lost its serial port; reconnect it and restart")
 
 
+class BuggyNode(LoopNode):
+    """A bug (not a SavaError) in its loop: the traceback stays, the exit code is 1."""
+
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__("buggy")
+        self.every(0.05, self.tick)
+
+    def tick(self) -> None:
+        raise RuntimeError("index arithmetic went wrong")
+
+
+class RtNode(TalkerNode):
+    """A talker with real-time options from ``-p rt.*`` (the runtime applies them and says what it could not)."""
+
+    def __init__(self, args: list[str] | None = None) -> None:
+        super().__init__(args)
+        from sava_ros.runconfig import NodeRunConfig
+
+        declare_dataclass_parameters(self, NodeRunConfig)
+        cfg = read_dataclass_parameters(self, NodeRunConfig)
+        self.rt_options = cfg.rt.options()
+        self.summary_path = cfg.summary_path
+
+
 class HungTeardownNode(LoopNode):
     """Ends its run at once, then hangs in destroy_node: in a sleep (GIL released) or, with ``gil``, in a C
     call that holds the GIL (ctypes.PyDLL), as a hung DDS teardown might."""
@@ -136,6 +160,8 @@ class FailingReleaseNode(SlowReleaseNode):
 
 MODES = {
     "params": ParamsNode,
+    "buggy": BuggyNode,
+    "rt": RtNode,
     "talker": TalkerNode,
     "listener": ListenerNode,
     "failing": FailingNode,

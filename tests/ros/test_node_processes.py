@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import signal
+import subprocess
 import time
 
 import pytest
@@ -11,7 +13,7 @@ import pytest
 from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.launcher import NodeSpec
 from sava_ros.nodes.runtime import TEARDOWN_TIMEOUT_S
-from tests.ros.ros_support import PROCESS_TIMEOUT_S, helper_argv, run_helper, wait_for
+from tests.ros.ros_support import DISCOVERY_TIMEOUT_S, PROCESS_TIMEOUT_S, helper_argv, run_helper, wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -58,6 +60,84 @@ def test_sigint_stops_a_spinning_node_with_exit_0(launch) -> None:
     assert wait_for(lambda: bool(heard(graph, "listener")))
     codes = graph.stop()
     assert codes == {"talker": 0, "listener": 0}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_the_run_through_the_runtime_with_exit_0_and_a_summary(tmp_path, sig) -> None:
+    summary = tmp_path / "talker.json"
+    proc = subprocess.Popen(
+        helper_argv("rt", params={"summary_path": str(summary)}),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
+    try:
+        time.sleep(3.0)  # running: publishing every 50 ms
+        t0 = time.monotonic()
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=PROCESS_TIMEOUT_S)
+        elapsed = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert elapsed < TEARDOWN_TIMEOUT_S + 1.0  # the loop's waits are bounded: the signal ends it at once
+    assert "Traceback" not in out + err
+    doc = json.loads(summary.read_text())
+    assert doc["ending"] == f"signal {sig.name}" and doc["sent"]["/sava/state"] >= 20
+
+
+def test_a_bug_in_the_loop_keeps_its_traceback_and_exits_1() -> None:
+    proc = run_helper("buggy")
+    assert proc.returncode == 1
+    assert "Traceback" in proc.stderr and "index arithmetic went wrong" in proc.stderr
+
+
+def test_real_time_options_report_what_was_refused_and_the_node_runs_on(tmp_path) -> None:
+    summary = tmp_path / "rt.json"
+    proc = subprocess.Popen(
+        helper_argv("rt", params={"summary_path": str(summary), "rt.cpus": [4095], "rt.freeze_gc": True}),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ),
+    )
+    try:
+        time.sleep(3.0)
+        proc.send_signal(signal.SIGINT)
+        _out, err = proc.communicate(timeout=PROCESS_TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    refused = [ln for ln in err.splitlines() if "real-time option refused" in ln]
+    assert len(refused) == 1 and "CPUs [4095] are not available" in refused[0], err
+    doc = json.loads(summary.read_text())
+    assert "gc frozen" in doc["runtime"]["rt_applied"] and "4095" in doc["runtime"]["rt_refused"]
+    assert doc["sent"]["/sava/state"] >= 20  # it ran on without the refused option
+
+
+def test_parameter_services_are_served_by_the_loop(launch, rclpy_context) -> None:
+    """What `ros2 param get /talker use_sim_time` does in a real Jazzy install."""
+    import rclpy
+    from rcl_interfaces.srv import GetParameters
+
+    graph = launch([NodeSpec("talker", helper_argv("talker"))])
+    node = rclpy.create_node("param_client", context=rclpy_context)
+    try:
+        client = node.create_client(GetParameters, "/talker/get_parameters")
+        assert client.wait_for_service(timeout_sec=DISCOVERY_TIMEOUT_S)
+        future = client.call_async(GetParameters.Request(names=["use_sim_time"]))
+        from rclpy.executors import SingleThreadedExecutor
+
+        exe = SingleThreadedExecutor(context=rclpy_context)
+        exe.add_node(node)
+        exe.spin_until_future_complete(future, timeout_sec=DISCOVERY_TIMEOUT_S)
+        graph.check()
+        assert future.done() and future.result().values[0].bool_value is False
+    finally:
+        node.destroy_node()
 
 
 @pytest.mark.parametrize(

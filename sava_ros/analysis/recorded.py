@@ -309,6 +309,143 @@ def recorded_params(path: Path) -> PlantParams | None:
         return None  # no usable description: fall back to the model the entries show
 
 
+def _ordered_states(stream: _Stream) -> list[tuple[JointArrays, int, int]]:
+    """The states by stamp, the first of each stamp kept (a second one is named in the stream's warnings)."""
+    order = sorted(range(len(stream.states)), key=lambda i: stream.states[i][0].stamp_ns)
+    states: list[tuple[JointArrays, int, int]] = []
+    for i in order:
+        if states and stream.states[i][0].stamp_ns == states[-1][0].stamp_ns:
+            stream.warnings.append(f"a second {STATE.name} stamped {states[-1][0].stamp_ns} ns was ignored")
+            continue
+        states.append(stream.states[i])
+    return states
+
+
+def _state_matrix(
+    path: Path, params: PlantParams, states: list[tuple[JointArrays, int, int]], names: tuple[str, ...]
+) -> np.ndarray:
+    """(N, n) states of the plant's layout; an entry the layout needs and the messages lack (``names``: the
+    first recorded state's) is an error."""
+    layout = layout_for(params.model)
+    try:
+        return np.array([unpack_state(layout, arrays) for arrays, _, _ in states])
+    except KeyError as err:
+        raise RecordedRunError(
+            f"the {STATE.name} of bag {path} has no entry {err} of the {params.model.value} "
+            f"model (entries: {', '.join(names)}); pass the parameters of the recorded plant"
+        ) from None
+
+
+@dataclass
+class _Answers:
+    """The commands matched to the states they answer (by stamp), and what did not match."""
+
+    cmd: np.ndarray
+    """(N, 2) valve areas held over each state's period [m^2]."""
+    answered: np.ndarray
+    """(N,) bool: a recorded command answers state k."""
+    lat_log: list[int]
+    lat_pub: list[int]
+    lat_stamp: list[int]
+    repeated: int
+    orphans: int
+
+
+def _match_commands(
+    commands: list[tuple[int, np.ndarray, int, int]],
+    stamps: np.ndarray,
+    state_log: np.ndarray,
+    state_pub: np.ndarray,
+    passive: tuple[float, float],
+) -> _Answers:
+    """The first command stamped like state k answers it; a state nobody answered holds the previous command
+    (the plant's zero-order hold), and before the first command the passive opening."""
+    index = {int(s): k for k, s in enumerate(stamps)}
+    cmd = np.full((len(stamps), 2), np.nan)
+    answered = np.zeros(len(stamps), dtype=bool)
+    lat_log, lat_pub, lat_stamp = [], [], []
+    repeated = orphans = 0
+    for stamp, areas, log, pub in commands:
+        k = index.get(stamp)
+        if k is None:
+            orphans += 1
+            continue
+        if answered[k]:
+            repeated += 1
+            continue
+        answered[k] = True
+        cmd[k] = areas
+        lat_log.append(log - state_log[k])
+        lat_pub.append(pub - state_pub[k])
+        lat_stamp.append(log - stamp)
+    held = passive
+    for k in range(len(stamps)):
+        if answered[k]:
+            held = cmd[k]
+        else:
+            cmd[k] = held
+    return _Answers(cmd, answered, lat_log, lat_pub, lat_stamp, repeated, orphans)
+
+
+def _road_at(samples: Mapping[int, tuple[float, float]], stamps: np.ndarray) -> tuple[np.ndarray, int]:
+    """(N, 2) road input at each state stamp: the sample of that stamp, else the newest before it, else
+    (0, 0); and how many states fell back."""
+    road = np.zeros((len(stamps), 2))
+    road_stamps = np.array(sorted(samples), dtype=np.int64)
+    fallbacks = 0
+    for k, s in enumerate(stamps):
+        sample = samples.get(int(s))
+        if sample is None:
+            fallbacks += 1
+            j = int(np.searchsorted(road_stamps, s, side="right")) - 1
+            sample = samples[int(road_stamps[j])] if j >= 0 else (0.0, 0.0)
+        road[k] = sample
+    return road, fallbacks
+
+
+def _run_timing(
+    log_times: Mapping[str, list[int]], stamps: np.ndarray, state_log: np.ndarray, answers: _Answers, fallbacks: int
+) -> RunTiming:
+    steps = np.diff(stamps)
+    period = float(np.median(steps)) if steps.size else float("nan")
+    missing = int(np.sum(np.round(steps[steps > MISSING_PERIOD_FACTOR * period] / period) - 1)) if steps.size else 0
+    lockstep = len(log_times.get(CLOCK.name, ())) > 0
+    wall_stamps = abs(float(np.median(state_log - stamps))) < ns_from_s(WALL_CLOCK_STAMP_S)
+    latency = {
+        "log": Percentiles.of_ns(np.array(answers.lat_log)),
+        "publish": Percentiles.of_ns(np.array(answers.lat_pub)),
+    }
+    if wall_stamps:
+        latency["stamp"] = Percentiles.of_ns(np.array(answers.lat_stamp))
+    return RunTiming(
+        mode=Mode.LOCKSTEP if lockstep else Mode.REALTIME,
+        counts={t: len(v) for t, v in log_times.items()},
+        topics={t: _topic_timing(t, v) for t, v in log_times.items()},
+        latency=latency,
+        period_s=s_from_ns(period),
+        missing_periods=missing,
+        unanswered_states=int(np.count_nonzero(~answers.answered)),
+        repeated_answers=answers.repeated,
+        orphan_commands=answers.orphans,
+        road_fallbacks=fallbacks,
+        sim_span_s=s_from_ns(int(stamps[-1] - stamps[0])),
+        wall_span_s=s_from_ns(int(state_log.max() - state_log.min())),
+    )
+
+
+def _stale_road_warning(diagnostics: Mapping[str, NodeDiagnostics]) -> str | None:
+    """The warning for a run the plant stepped on a stale road (its last diagnostics count the periods)."""
+    plant = diagnostics.get("sava/plant")
+    stale = int(plant.values.get("road_stale_steps", "0")) if plant is not None else 0
+    if not stale:
+        return None
+    return (
+        f"the plant stepped {stale} periods on a stale road sample (no {ROAD.name} within "
+        "its road_timeout: the road node fell behind or died); those periods did not see "
+        "the road profile"
+    )
+
+
 def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> RecordedRun:
     """Rebuild the SimResult and timing of the graph run recorded in the bag at ``path``.
 
@@ -327,96 +464,27 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     names = stream.states[0][0].names
     if params is None:
         params = recorded_params(path) or PlantParams.default(infer_model(names))
-    layout = layout_for(params.model)
-    order = sorted(range(len(stream.states)), key=lambda i: stream.states[i][0].stamp_ns)
-    states: list[tuple[JointArrays, int, int]] = []
-    for i in order:
-        if states and stream.states[i][0].stamp_ns == states[-1][0].stamp_ns:
-            stream.warnings.append(f"a second {STATE.name} stamped {states[-1][0].stamp_ns} ns was ignored")
-            continue
-        states.append(stream.states[i])
-    try:
-        x = np.array([unpack_state(layout, arrays) for arrays, _, _ in states])
-    except KeyError as err:
-        raise RecordedRunError(
-            f"the {STATE.name} of bag {path} has no entry {err} of the {params.model.value} "
-            f"model (entries: {', '.join(names)}); pass the parameters of the recorded plant"
-        ) from None
+    states = _ordered_states(stream)
+    x = _state_matrix(path, params, states, names)
     stamps = np.array([a.stamp_ns for a, _, _ in states], dtype=np.int64)
     state_log = np.array([lg for _, lg, _ in states], dtype=np.int64)
     state_pub = np.array([p for _, _, p in states], dtype=np.int64)
-    index = {int(s): k for k, s in enumerate(stamps)}
-
-    cmd = np.full((len(states), 2), np.nan)
-    answered = np.zeros(len(states), dtype=bool)
-    lat_log, lat_pub, lat_stamp = [], [], []
-    repeated = orphans = 0
-    for stamp, areas, log, pub in stream.commands:
-        k = index.get(stamp)
-        if k is None:
-            orphans += 1
-            continue
-        if answered[k]:
-            repeated += 1
-            continue
-        answered[k] = True
-        cmd[k] = areas
-        lat_log.append(log - state_log[k])
-        lat_pub.append(pub - state_pub[k])
-        lat_stamp.append(log - stamp)
-    held = hyd.passive_areas(params)
-    for k in range(len(states)):
-        if answered[k]:
-            held = cmd[k]
-        else:
-            cmd[k] = held
-
-    road = np.zeros((len(states), 2))
-    road_stamps = np.array(sorted(stream.road), dtype=np.int64)
-    fallbacks = 0
-    for k, s in enumerate(stamps):
-        sample = stream.road.get(int(s))
-        if sample is None:
-            fallbacks += 1
-            j = int(np.searchsorted(road_stamps, s, side="right")) - 1
-            sample = stream.road[int(road_stamps[j])] if j >= 0 else (0.0, 0.0)
-        road[k] = sample
-
-    steps = np.diff(stamps)
-    period = float(np.median(steps)) if steps.size else float("nan")
-    missing = int(np.sum(np.round(steps[steps > MISSING_PERIOD_FACTOR * period] / period) - 1)) if steps.size else 0
-    lockstep = len(stream.log_times.get(CLOCK.name, ())) > 0
-    wall_stamps = abs(float(np.median(state_log - stamps))) < ns_from_s(WALL_CLOCK_STAMP_S)
-    latency = {"log": Percentiles.of_ns(np.array(lat_log)), "publish": Percentiles.of_ns(np.array(lat_pub))}
-    if wall_stamps:
-        latency["stamp"] = Percentiles.of_ns(np.array(lat_stamp))
-    timing = RunTiming(
-        mode=Mode.LOCKSTEP if lockstep else Mode.REALTIME,
-        counts={t: len(v) for t, v in stream.log_times.items()},
-        topics={t: _topic_timing(t, v) for t, v in stream.log_times.items()},
-        latency=latency,
-        period_s=s_from_ns(period),
-        missing_periods=missing,
-        unanswered_states=int(np.count_nonzero(~answered)),
-        repeated_answers=repeated,
-        orphan_commands=orphans,
-        road_fallbacks=fallbacks,
-        sim_span_s=s_from_ns(int(stamps[-1] - stamps[0])),
-        wall_span_s=s_from_ns(int(state_log.max() - state_log.min())),
-    )
+    answers = _match_commands(stream.commands, stamps, state_log, state_pub, hyd.passive_areas(params))
+    road, fallbacks = _road_at(stream.road, stamps)
+    timing = _run_timing(stream.log_times, stamps, state_log, answers, fallbacks)
     t = np.array([s_from_ns(int(s)) for s in stamps])  # int / int: exact rounding even for epoch stamps
     result = SimResult(
-        params=params, t=t, x=x, cmd=cmd, road=road, meta={"source": "bag", "bag": str(path), "mode": timing.mode}
+        params=params,
+        t=t,
+        x=x,
+        cmd=answers.cmd,
+        road=road,
+        meta={"source": "bag", "bag": str(path), "mode": timing.mode},
     )
     result = dataclasses.replace(result, meta={**result.meta, "case": infer_case(result).value})
-    plant = stream.diagnostics.get("sava/plant")
-    stale = int(plant.values.get("road_stale_steps", "0")) if plant is not None else 0
-    if stale:
-        stream.warnings.append(
-            f"the plant stepped {stale} periods on a stale road sample (no {ROAD.name} within "
-            "its road_timeout: the road node fell behind or died); those periods did not see "
-            "the road profile"
-        )
+    stale = _stale_road_warning(stream.diagnostics)
+    if stale is not None:
+        stream.warnings.append(stale)
     for text in stream.warnings:
         warnings.warn(f"bag {path}: {text}", RecordedRunWarning, stacklevel=2)
     return RecordedRun(
@@ -425,6 +493,6 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
         timing=timing,
         diagnostics=dict(stream.diagnostics),
         stamps_ns=stamps,
-        answered=answered,
+        answered=answers.answered,
         warnings=tuple(stream.warnings),
     )

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rclpy.serialization import serialize_message
 
 from sava_ros.analysis.recorded import (
     RecordedRunError,
@@ -13,11 +14,23 @@ from sava_ros.analysis.recorded import (
     infer_case,
     load_recorded_run,
 )
-from sava_ros.bag import NotABagError
-from sava_ros.contract import CLOCK, DIAGNOSTICS, ROAD, STATE, VALVE_CMD
+from sava_ros.bag import BagWriter, NotABagError
+from sava_ros.contract import (
+    CLOCK,
+    DIAGNOSTICS,
+    ROAD,
+    STATE,
+    VALVE_CMD,
+    JointArrays,
+    ns_from_s,
+    pack_command,
+    pack_road,
+    pack_state,
+)
 from sava_ros.control.base import Case
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind
+from sava_ros.nodes.messages import to_msg
 from tests.replay.bags import COMPUTE_NS, DELAY_NS, WALL_PERIOD_NS, run, write_run_bag
 
 #: t is rebuilt from integer-ns stamps, the simulator's is k * dt: equal to rounding (1 ulp at 1 s).
@@ -115,3 +128,39 @@ def test_a_run_on_a_stale_road_is_flagged(tmp_path: Path) -> None:
         write_run_bag(tmp_path / "ok", sim, realtime=True, plant_values={"road_stale_steps": "0"})
     )
     assert clean.warnings == ()
+
+
+def test_an_irregular_stream_is_matched_by_stamp(tmp_path: Path) -> None:
+    """Out-of-order, duplicated and missing states; repeated and orphan commands; a sparse road: each is
+    counted, and the rebuilt run follows the rules of the module docstring."""
+    sim = run(duration=0.01)
+    period = ns_from_s(sim.params.integration.dt)
+    road0 = (0.01, 0.2)
+    a, b = np.array([1e-6, 2e-6]), np.array([3e-6, 4e-6])
+    log = iter(range(1_000, 100_000, 1_000))
+    with BagWriter(tmp_path / "run") as w:
+        for topic in (STATE, ROAD, VALVE_CMD):
+            w.add_topic(topic.name, topic.type, topic.qos)
+
+        def put(topic: str, arrays: JointArrays) -> None:
+            t = next(log)
+            w.write(topic, serialize_message(to_msg(arrays)), log_time_ns=t, publish_time_ns=t)
+
+        put(ROAD.name, pack_road(road0, 0))
+        for k in (1, 0, 1, 2, 4, 5):  # period 1 arrives first and twice; period 3 is missing
+            put(STATE.name, pack_state(sim.params, sim.x[k], road0, k * period))
+        put(VALVE_CMD.name, pack_command(a, 0))
+        put(VALVE_CMD.name, pack_command(b, 0))  # a second answer to state 0: not used
+        for k in (3, 2, 4, 5):  # period 3's command answers no recorded state
+            put(VALVE_CMD.name, pack_command(b, k * period))
+    with pytest.warns(RecordedRunWarning, match=f"a second {STATE.name} stamped {period} ns was ignored"):
+        rec = load_recorded_run(tmp_path / "run")
+    tm = rec.timing
+    assert list(rec.stamps_ns) == [k * period for k in (0, 1, 2, 4, 5)]
+    assert rec.result.x.tobytes() == sim.x[[0, 1, 2, 4, 5]].tobytes()
+    assert list(rec.answered) == [True, False, True, True, True]
+    assert rec.result.cmd.tolist() == [a.tolist()] * 2 + [b.tolist()] * 3  # state 1 holds state 0's command
+    assert rec.result.road.tolist() == [list(road0)] * 5  # the newest earlier sample
+    assert (tm.repeated_answers, tm.orphan_commands, tm.unanswered_states) == (1, 1, 1)
+    assert (tm.missing_periods, tm.road_fallbacks, tm.mode) == (1, 4, "realtime")
+    assert tm.period_s == pytest.approx(sim.params.integration.dt)

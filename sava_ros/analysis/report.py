@@ -257,8 +257,8 @@ def _link(out: Path, doc: str) -> str:
         return f"docs/{doc}"
 
 
-def report_markdown(rep: Reproduction, out: Path) -> str:
-    """The full report.md text."""
+def _header(rep: Reproduction, out: Path) -> list[str]:
+    """Title, the run's settings and where the experiments and the model are defined."""
     cfg, m = rep.config, rep.config.metrics
     gains = default_gains()
     source = (
@@ -266,7 +266,7 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
         if DEFAULT_GAINS_FILE.exists()
         else f"built-in defaults (no sava_ros/data/{DEFAULT_GAINS_FILE.name})"
     )
-    md = [
+    return [
         "# sava reproduce: Mo, Sunwoo & Patten, SAVA seat/suspension control, Tables 2-9",
         "",
         f"Seed {cfg.seed}; speed {cfg.speed_kmh:g} km/h; swell runs {cfg.swell_duration:g} s (peak/RMS window "
@@ -278,8 +278,11 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
         f"Experiment definitions: {_link(out, 'experiments.md')}; model and assumptions: {_link(out, 'model.md')}.",
         "",
     ]
-    md += ["## Summary: peak/RMS reduction [%] against case 1", "", T.summary_table(rep.tables), ""]
-    md += ["## Must-hold checks", ""]
+
+
+def _check_lines(rep: Reproduction) -> list[str]:
+    """The must-hold checks: swell reductions, valve limits, rattle space and static offsets."""
+    md = ["## Must-hold checks", ""]
     for number, text, ok in swell_checks(rep):
         md.append(f"- {'PASS' if ok else 'FAIL'} Table {number} {text}")
     md.append(
@@ -307,8 +310,13 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
                 f"(second half of the run; {100 * max(c.offset.fraction):.0f} % of a half stroke)"
             )
     md.append("")
+    return md
+
+
+def _paper_tables(rep: Reproduction) -> list[str]:
+    """Tables 2-9, each with its signal and figure, the paper's reductions beside ours."""
     figs = {int(name[3:5]): name for name in FIGURES}
-    md += ["## Tables 2-9: the paper's reductions beside ours", ""]
+    md = ["## Tables 2-9: the paper's reductions beside ours", ""]
     for n, t in rep.tables.items():
         spec = t.spec
         md += [
@@ -321,9 +329,12 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
             T.paper_table(t),
             "",
         ]
-    md += [f"## Differences of more than {DIFFERENCE_POINTS:g} points from the paper", ""]
-    md += [explain(d, rep) for d in rep.differences] or ["None."]
-    md += [
+    return md
+
+
+def _sensitivity_lines(rep: Reproduction) -> list[str]:
+    """The sensitivity table and the variants that could not run."""
+    md = [
         "",
         "## Sensitivity to the parameters the paper omits",
         "",
@@ -336,7 +347,13 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
     for s in rep.sensitivity:
         if s.error is not None:
             md.append(f"- *{s.variant.name}*: {s.error}")
-    md += [
+    return md
+
+
+def _beyond_the_paper(rep: Reproduction) -> list[str]:
+    """Ride comfort and the controller comparison."""
+    m = rep.config.metrics
+    return [
         "",
         "## Ride comfort (ISO 2631-1, beyond the paper)",
         "",
@@ -346,8 +363,6 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
         "",
         T.comfort_table(rep.comfort),
         "",
-    ]
-    md += [
         "## Controller comparison (beyond the paper)",
         "",
         "Every registered controller on cases 2-4. Seat acceleration (a_a; TEST 2: a_h) peak and RMS of the "
@@ -358,15 +373,18 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
         T.controller_table(rep.controllers),
         "",
     ]
-    md += [
+
+
+def _assumption_lines(rep: Reproduction, out: Path) -> list[str]:
+    """The omitted values this reproduction assumes, and why the analysis band is what it is."""
+    m = rep.config.metrics
+    return [
         "## Assumptions",
         "",
         f"The paper omits these values; the reasons are in {_link(out, 'model.md')}.",
         "",
         *_assumptions(),
         "",
-    ]
-    md += [
         "## Analysis band",
         "",
         f"{m.band[0]:g}-{m.band[1]:g} Hz holds the sprung-mass (~1.3 Hz), seat (~3.3 Hz), ISO human (6 and "
@@ -375,6 +393,20 @@ def report_markdown(rep: Reproduction, out: Path) -> str:
         "20 Hz the transmissibilities fall by orders of magnitude and would add only estimation noise.",
         "",
     ]
+
+
+def report_markdown(rep: Reproduction, out: Path) -> str:
+    """The full report.md text: header, summary, checks, Tables 2-9, differences, sensitivity, comfort,
+    controllers, assumptions."""
+    md = _header(rep, out)
+    md += ["## Summary: peak/RMS reduction [%] against case 1", "", T.summary_table(rep.tables), ""]
+    md += _check_lines(rep)
+    md += _paper_tables(rep)
+    md += [f"## Differences of more than {DIFFERENCE_POINTS:g} points from the paper", ""]
+    md += [explain(d, rep) for d in rep.differences] or ["None."]
+    md += _sensitivity_lines(rep)
+    md += _beyond_the_paper(rep)
+    md += _assumption_lines(rep, out)
     return "\n".join(md)
 
 

@@ -341,6 +341,12 @@ def check_magic(path: Path) -> bool:
 
 def read_summary(path: Path) -> Summary | None:
     """The summary section of a finished file, or ``None`` if it has no valid footer and summary."""
+    section = _summary_section(path)
+    return None if section is None else _parse_summary(section)
+
+
+def _summary_section(path: Path) -> bytes | None:
+    """The summary section's bytes as the footer locates them, CRC-checked; ``None`` without a valid footer."""
     with open(path, "rb") as f:
         size = os.fstat(f.fileno()).st_size
         if size < 2 * len(MAGIC) + _FOOTER_SIZE:
@@ -359,6 +365,11 @@ def read_summary(path: Path) -> Summary | None:
         section = f.read(footer_at - summary_start)
     if summary_crc != 0 and zlib.crc32(section + tail[: 1 + 8 + 16]) != summary_crc:
         return None
+    return section
+
+
+def _parse_summary(section: bytes) -> Summary | None:
+    """The records of a summary section; ``None`` if one overruns it or does not parse."""
     out = Summary()
     pos = 0
     try:
@@ -369,36 +380,41 @@ def read_summary(path: Path) -> Summary | None:
             body = memoryview(section)[pos + 9 : pos + 9 + n]
             if len(body) != n:
                 return None
-            if op == OP_SCHEMA:
-                s = parse_schema(body)
-                out.schemas[s.id] = s
-            elif op == OP_CHANNEL:
-                ch = parse_channel(body)
-                out.channels[ch.id] = ch
-            elif op == OP_STATISTICS:
-                c = _Cursor(body)
-                out.message_count = c.u64()
-                c.take(2 + 4 + 4 + 4 + 4)
-                out.message_start_time = c.u64()
-                out.message_end_time = c.u64()
-                out.channel_message_counts = c.u16_u64_map()
-            elif op == OP_CHUNK_INDEX:
-                c = _Cursor(body)
-                c.take(8 * 2)
-                out.chunk_offsets.append(c.u64())
-                c.take(8)
-                c.take(c.u32())  # message index offsets
-                c.u64()
-                out.chunk_compressions.append(c.string())
-            elif op == OP_METADATA_INDEX:
-                c = _Cursor(body)
-                off, length = c.u64(), c.u64()
-                out.metadata_offsets.append((c.string(), off, length))
+            _take_summary_record(out, op, body)
             pos += 9 + n
     except MalformedError:
         return None
     out.chunk_offsets.sort()
     return out
+
+
+def _take_summary_record(out: Summary, op: int, body: memoryview) -> None:
+    """Add what one summary record says to ``out`` (records the reader does not use are skipped)."""
+    if op == OP_SCHEMA:
+        s = parse_schema(body)
+        out.schemas[s.id] = s
+    elif op == OP_CHANNEL:
+        ch = parse_channel(body)
+        out.channels[ch.id] = ch
+    elif op == OP_STATISTICS:
+        c = _Cursor(body)
+        out.message_count = c.u64()
+        c.take(2 + 4 + 4 + 4 + 4)
+        out.message_start_time = c.u64()
+        out.message_end_time = c.u64()
+        out.channel_message_counts = c.u16_u64_map()
+    elif op == OP_CHUNK_INDEX:
+        c = _Cursor(body)
+        c.take(8 * 2)
+        out.chunk_offsets.append(c.u64())
+        c.take(8)
+        c.take(c.u32())  # message index offsets
+        c.u64()
+        out.chunk_compressions.append(c.string())
+    elif op == OP_METADATA_INDEX:
+        c = _Cursor(body)
+        off, length = c.u64(), c.u64()
+        out.metadata_offsets.append((c.string(), off, length))
 
 
 def read_metadata_record(path: Path, offset: int, length: int) -> tuple[str, dict[str, str]] | None:

@@ -124,6 +124,59 @@ def bare_round_trip(rounds: int) -> tuple[float, float, float]:
     return 1e9 / mean, periods[len(periods) // 2] / 1e3, periods[int(0.99 * (len(periods) - 1))] / 1e3
 
 
+# -------------------------------------------------------------------------------------- stages
+
+
+def stage_costs(n: int = 20000) -> dict[str, float]:
+    """Per-step cost [us] of each pure stage of a lockstep step, in this process, no transport."""
+    import numpy as np
+
+    from sava_ros.bag.cdr import JointStateCodec
+    from sava_ros.contract import VALVE_ENTRIES, StateReader, StateWriter, state_names
+    from sava_ros.control import make_controller
+    from sava_ros.models.layout import layout_for
+    from sava_ros.sim.loops import PlantLoop
+
+    p = PlantParams()
+    loop = PlantLoop(p, mode="lockstep", duration=1e6, command_timeout=0.005)
+    names = state_names(layout_for(p.model))
+    state = JointStateCodec(names, len(names), len(names), len(names))
+    writer = StateWriter(p, state.position, state.velocity, state.effort)
+    cmd = JointStateCodec(VALVE_ENTRIES, 2, 0, 0)
+    reader = StateReader(layout_for(p.model))
+    ctrl = make_controller("lyapunov", p, "both")
+    x = np.zeros(layout_for(p.model).size)
+    areas = loop.guard.failsafe.copy()
+    loop.offer_road(0, (0.0, 0.0))
+    data = state.encode(0)
+    cmd_data = cmd.encode(0)
+
+    def timed(fn) -> float:  # type: ignore[no-untyped-def]
+        fn()
+        t0 = time.perf_counter_ns()
+        for _ in range(n):
+            fn()
+        return (time.perf_counter_ns() - t0) / n / 1e3
+
+    def decode_state() -> None:
+        state.decode(data)
+        reader.read(state.position, state.velocity, state.effort, x)
+
+    def state_message() -> None:
+        loop.write_state(writer)
+        state.encode(1)
+
+    return {
+        "plant: decode command": timed(lambda: cmd.decode(cmd_data)),
+        "plant: safety guard": timed(lambda: loop.guard.submit(areas, 0.0)),
+        "plant: integrate one period (10 substeps)": timed(lambda: loop.plant.advance(areas, (0.0, 0.0))),
+        "plant: state message (kinematics + encode)": timed(state_message),
+        "controller: decode state": timed(decode_state),
+        "controller: Lyapunov law": timed(lambda: ctrl.compute(0.0, x)),
+        "controller: encode command": timed(lambda: cmd.encode(1)),
+    }
+
+
 # --------------------------------------------------------------------------------------- graph
 
 
@@ -164,6 +217,14 @@ def main() -> int:
     print(
         f"baseline: bare rclpy round trip (2 processes, wait sets, raw {N_ENTRIES}-entry JointState): "
         f"{rate:,.0f} round trips/s, p50 {p50:.0f} us, p99 {p99:.0f} us"
+    )
+    stages = stage_costs()
+    print("per-step work of a lockstep step without transport [us]:")
+    for name, us in stages.items():
+        print(f"  {name:46s} {us:7.1f}")
+    total = sum(stages.values())
+    print(
+        f"  {'sum':46s} {total:7.1f}  (+ the bare round trip p50 {p50:.0f} us = {total + p50:.0f} us: a step's floor)"
     )
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for label, single in (("lockstep, separate processes", False), ("lockstep, composed (one process)", True)):

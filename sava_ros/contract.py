@@ -146,6 +146,25 @@ STACK_DUMP_SIGNAL = signal.SIGUSR1
 VALVE_ENTRIES: tuple[str, str] = VALVES
 ACTUATOR_ENTRIES: tuple[str, str] = ACTUATORS
 
+#: Every sensor channel a rig can have, in the order the serial protocol's SAMPLE and sensor mask use
+#: (bit k of the mask = channel k). Units: strokes m, stroke rates m/s, dP Pa, accelerations m/s^2, areas m^2.
+#: Defined here (below hardware and estimation) so the rig backends and the state estimator share it.
+CHANNELS: tuple[str, ...] = (
+    "stroke_seat",
+    "stroke_suspension",
+    "stroke_rate_seat",
+    "stroke_rate_suspension",
+    "dp_seat",
+    "dp_suspension",
+    "acc_seat",
+    "acc_sprung",
+    "acc_unsprung",
+    "area_seat",
+    "area_suspension",
+)
+#: Bodies with an accelerometer channel, in CHANNELS order (names as in ``StateLayout.bodies``).
+ACCEL_BODIES: tuple[str, str, str] = ("seat", "sprung", "unsprung")
+
 
 @dataclass(frozen=True)
 class JointArrays:

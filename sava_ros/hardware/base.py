@@ -22,26 +22,9 @@ from typing import Any, Protocol, Self, runtime_checkable
 
 import numpy as np
 
-from sava_ros.contract import ACTUATOR_ENTRIES, VALVE_ENTRIES, JointArrays, state_names
+from sava_ros.contract import ACCEL_BODIES, ACTUATOR_ENTRIES, CHANNELS, VALVE_ENTRIES, JointArrays, state_names
 from sava_ros.models.layout import LUMPED, StateLayout
 
-#: Every sensor channel a rig can have, in the order the serial protocol's SAMPLE and sensor mask use
-#: (bit k of the mask = channel k). Units: strokes m, stroke rates m/s, dP Pa, accelerations m/s^2, areas m^2.
-CHANNELS: tuple[str, ...] = (
-    "stroke_seat",
-    "stroke_suspension",
-    "stroke_rate_seat",
-    "stroke_rate_suspension",
-    "dp_seat",
-    "dp_suspension",
-    "acc_seat",
-    "acc_sprung",
-    "acc_unsprung",
-    "area_seat",
-    "area_suspension",
-)
-#: Bodies with an accelerometer channel, in CHANNELS order (names as in ``StateLayout.bodies``).
-ACCEL_BODIES: tuple[str, str, str] = ("seat", "sprung", "unsprung")
 _SLICES = {
     "stroke": slice(0, 2),
     "stroke_rate": slice(2, 4),

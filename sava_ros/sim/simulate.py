@@ -6,14 +6,18 @@ with ``compute(t, x)`` runs in a Python loop over the same stepping kernel. Both
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numba import njit
 
+from sava_ros.contract import CHANNELS
 from sava_ros.control import laws as L
 from sava_ros.control.base import Controller, FixedValves
 from sava_ros.errors import SimulationError
+from sava_ros.estimation.kalman import EstimatorCounters, EstimatorParams, KalmanEstimator
+from sava_ros.estimation.sensors import SensorModel
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams
 from sava_ros.plant import kernels as K
@@ -128,3 +132,84 @@ def _progress(total: int, enabled: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, unit="step", desc="simulate", leave=False)
+
+
+@dataclass(frozen=True)
+class EstimatedRun:
+    """An offline run with the estimator in the loop: the plant's result plus what the controller saw.
+
+    ``x_hat[k]`` / ``std[k]`` are the estimate (and its steady-state standard deviation) the controller
+    used at t_k, full layout vectors like ``result.x[k]``; ``samples[k]`` the rig's sample (CHANNELS order).
+    """
+
+    result: SimResult
+    x_hat: np.ndarray  # (N, layout.size)
+    std: np.ndarray  # (N, layout.size)
+    samples: np.ndarray  # (N, len(CHANNELS))
+    counters: EstimatorCounters
+
+    def error_rms_ratio(self, skip: float = 0.0) -> dict[str, float]:
+        """RMS of the estimation error of every state of the paper's X over its own RMS (after ``skip`` s)."""
+        lay = self.result.layout
+        keep = self.result.t >= skip
+        err = self.x_hat[keep] - self.result.x[keep]
+        out = {}
+        for k, name in enumerate(lay.names[: lay.n_paper]):
+            own = float(np.sqrt(np.mean(self.result.x[keep, k] ** 2)))
+            out[name] = float(np.sqrt(np.mean(err[:, k] ** 2))) / own if own > 0 else float("nan")
+        return out
+
+
+def simulate_estimated(
+    params: PlantParams,
+    road: RoadProfile,
+    controller: Controller,
+    *,
+    duration: float,
+    estimator: KalmanEstimator | None = None,
+    sensors: SensorModel | None = None,
+    x0: np.ndarray | None = None,
+    meta: dict[str, Any] | None = None,
+) -> EstimatedRun:
+    """Sensor model -> estimator -> controller -> plant, one control period at a time (a Python loop).
+
+    Each period: the sensor model turns the true state x_k into the rig's sample (noise, bias, latency);
+    the estimator updates with it and the areas held over the period that just ended; the controller
+    computes the command from the estimate; the plant advances with it. Defaults: the default sensor
+    model (seed 0) and a filter tuned with the same sensor parameters.
+    """
+    if not duration > 0:
+        raise SimulationError(f"duration must be > 0 s, got {duration!r}")
+    it = params.integration
+    n = round(duration * it.control_rate_hz)
+    t = np.arange(n) * it.dt
+    rs = np.ascontiguousarray(road_samples(road, t))
+    if not np.all(np.isfinite(rs)):
+        raise SimulationError(f"road {road.name!r} gave non-finite samples")
+    sensors = SensorModel(params) if sensors is None else sensors
+    estimator = KalmanEstimator(params, EstimatorParams(sensors=sensors.sensors)) if estimator is None else estimator
+    estimator.warm_up()
+    x = initial_state(params) if x0 is None else np.array(x0, dtype=float)
+    lay = estimator.layout
+    xs, xh, sd = np.empty((n, x.size)), np.empty((n, x.size)), np.empty((n, x.size))
+    ys = np.empty((n, len(CHANNELS)))
+    cmds = np.empty((n, 2))
+    held = np.array([x[lay.av1], x[lay.av2]])
+    for k in range(n):
+        xs[k] = x
+        road_k = (float(rs[k, 0]), float(rs[k, 1]))
+        ys[k] = sensors.measure(x, road_k)
+        xh[k], sd[k] = estimator.update(float(t[k]), ys[k], held)
+        cmds[k] = controller.compute(float(t[k]), xh[k])
+        x = advance(x, cmds[k], road_k, params)
+        held = cmds[k]
+    info = {
+        "road": road.name,
+        "controller": getattr(controller, "name", type(controller).__name__),
+        "case": str(getattr(getattr(controller, "case", None), "value", "")),
+        "duration": duration,
+        "estimator": "kalman",
+    }
+    info.update(meta or {})
+    result = SimResult(params=params, t=t, x=xs, cmd=cmds, road=rs, meta=info)
+    return EstimatedRun(result=result, x_hat=xh, std=sd, samples=ys, counters=estimator.counters)

@@ -1,0 +1,1 @@
+"""State estimation for rigs: a steady-state Kalman filter on the passive linearisation (docs/estimation.md)."""

@@ -1,0 +1,419 @@
+"""Steady-state Kalman filter of the full state from any subset of the rig's channels.
+
+Model: :mod:`sava_ros.estimation.model` (passive equivalent linearisation, the controller's design
+model, with the road displacement as a leaky-random-walk state). Per period (1 kHz)::
+
+    z(k|k-1) = Phi(A_v) z(k-1|k-1)                  predict with the areas held over the period
+    r_j      = y_j - H_j z(k|k-1)                    innovation of every channel that is there (not NaN)
+    gate     : r_j^2 > gate_sigma^2 S_jj  -> channel j is dropped for this sample, counted as an outlier
+    z(k|k)   = z(k|k-1) + K r                        K: steady-state gain of this (channels, areas) pattern
+
+The gain of each pattern (which channels are present, which area level each valve is at) is the
+solution of the filter's discrete algebraic Riccati equation (``scipy.linalg.solve_discrete_are``),
+solved once when the pattern first occurs and cached, so an update costs two matrix-vector products in
+compiled code. With ``latency_samples = 1`` (the default sensor model) the sample describes the previous
+period: the filter runs one period behind and its output is predicted one period ahead with the areas
+held now.
+
+Health rule: an estimate is *supported* when every state of the paper's X is estimated with a
+steady-state error standard deviation below ``health_ratio`` times the standard deviation the model alone
+gives it (the stationary open-loop covariance under the same road and model-error noise). A state the
+channels left cannot see keeps a ratio of 1; a ratio over 0.9 means the sensors add almost nothing to the
+prior, and the controller would switch on the model's guess. ``healthy``/``reason`` report it per
+channel pattern (and the observability rank of the pattern is in :mod:`sava_ros.estimation.observability`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from numba import njit
+
+from sava_ros.errors import ParameterError, SavaError
+from sava_ros.estimation.model import MEASURED, MEASURED_INDEX, AugmentedModel, augmented_model, conductances_for
+from sava_ros.estimation.sensors import SensorParams
+from sava_ros.models import sava as hyd
+from sava_ros.models.layout import StateLayout, layout_for
+from sava_ros.models.params import PlantParams, Validated, param_field
+from sava_ros.road.random_road import DEFAULT_G_V
+
+#: Area levels per valve the propagated model follows (uniform in [A_vmin, A_vmax], plus the passive
+#: opening exactly): a bistate law only ever commands A_vmin, A_vmax or the passive opening.
+AREA_LEVELS = 9
+
+
+class EstimationError(SavaError, ValueError):
+    """The estimator cannot be built or fed as asked."""
+
+
+@dataclass(frozen=True)
+class EstimatorParams(Validated):
+    """Tuning of the filter (docs/estimation.md explains each choice)."""
+
+    road_velocity_psd: float = param_field(
+        DEFAULT_G_V, "(m/s)^2/Hz", "one-sided PSD of the road velocity (ISO 8608 class C at 50 km/h)", gt=0
+    )
+    road_leak_time: float = param_field(
+        1.0, "s", "time constant of the road-displacement leak (bounds the absolute positions)", gt=0
+    )
+    flow_error_psd: float = param_field(
+        1e-11, "(m^3/s)^2/Hz", "model error of the linear orifice flow, per SAVA", ge=0, source="tuned"
+    )
+    accel_error_psd: float = param_field(
+        1e-2, "(m/s^2)^2/Hz", "unmodelled force per unit mass on every absolute velocity", ge=0, source="tuned"
+    )
+    gate_sigma: float = param_field(6.0, "-", "innovations beyond this many sigmas are outliers", gt=0)
+    health_ratio: float = param_field(
+        0.9, "-", "largest posterior/prior std ratio of any state for a supported estimate", gt=0, le=1.0
+    )
+    follow_valves: bool = False  # measured: the passive linearisation tracks better (docs/estimation.md)
+    sensors: SensorParams = field(default_factory=SensorParams)
+
+
+@dataclass
+class EstimatorCounters:
+    """Diagnostics of an estimator since its reset (what the node publishes on /diagnostics)."""
+
+    updates: int = 0
+    missing_samples: int = 0  # channel-samples that were NaN (of the channels the rig is expected to have)
+    outliers: int = 0  # channel-samples rejected by the innovation gate
+    patterns_solved: int = 0  # Riccati equations solved (one per new channel/area pattern)
+    missed_periods: int = 0  # periods predicted without a sample (time jumped by more than one period)
+    unhealthy_updates: int = 0
+    innovation_sq: np.ndarray = field(default_factory=lambda: np.zeros(len(MEASURED)))  # sum of (r/sqrt(S))^2
+    innovation_n: np.ndarray = field(default_factory=lambda: np.zeros(len(MEASURED), dtype=np.int64))
+
+    def normalised_innovation_rms(self) -> dict[str, float]:
+        """RMS of r_j / sqrt(S_jj) per channel: ~1 when the noise model fits the rig."""
+        return {
+            c: float(math.sqrt(s / n))
+            for c, s, n in zip(MEASURED, self.innovation_sq, self.innovation_n, strict=True)
+            if n > 0
+        }
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """Steady-state filter of one (channels present, area levels) pattern."""
+
+    Phi: np.ndarray  # (m, m)
+    H: np.ndarray  # (p, m), p = len(MEASURED)
+    K: np.ndarray  # (m, p), zero columns for absent channels
+    S_diag: np.ndarray  # (p,) innovation variances
+    std_filtered: np.ndarray  # (m,) sqrt diag P(k|k)
+    std_predicted: np.ndarray  # (m,) sqrt diag P(k+1|k)
+    ratio: np.ndarray  # (m,) std_filtered / prior std
+
+
+@njit(cache=True)
+def _finite_bits(y: np.ndarray, index: np.ndarray) -> int:
+    bits = 0
+    for j in range(index.shape[0]):
+        if np.isfinite(y[index[j]]):
+            bits |= 1 << j
+    return bits
+
+
+@njit(cache=True)
+def _predict_innovate(
+    z: np.ndarray,
+    y: np.ndarray,
+    index: np.ndarray,
+    bits: int,
+    Phi: np.ndarray,
+    H: np.ndarray,
+    S_diag: np.ndarray,
+    gate2: float,
+    zp: np.ndarray,
+    r: np.ndarray,
+) -> int:
+    """zp = Phi z; r_j = y_j - H_j zp for present channels (0 otherwise); returns the gated-out bits."""
+    m = z.shape[0]
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            s += Phi[i, j] * z[j]
+        zp[i] = s
+    out = 0
+    for j in range(index.shape[0]):
+        if bits & (1 << j):
+            s = y[index[j]]
+            for i in range(m):
+                s -= H[j, i] * zp[i]
+            r[j] = s
+            if s * s > gate2 * S_diag[j]:
+                out |= 1 << j
+        else:
+            r[j] = 0.0
+    return out
+
+
+@njit(cache=True)
+def _correct(
+    zp: np.ndarray, r: np.ndarray, bits: int, K: np.ndarray, Phi_out: np.ndarray, z: np.ndarray, zo: np.ndarray
+) -> None:
+    """z = zp + K r over the present channels; zo = Phi_out z (the output, one period ahead if latent)."""
+    m = zp.shape[0]
+    for i in range(m):
+        s = zp[i]
+        for j in range(r.shape[0]):
+            if bits & (1 << j):
+                s += K[i, j] * r[j]
+        z[i] = s
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            s += Phi_out[i, j] * z[j]
+        zo[i] = s
+
+
+class KalmanEstimator:
+    """The estimation core a node wraps: ``update(t, y, valve_areas) -> (x_hat, std)``.
+
+    ``y`` is the rig's sample in :data:`~sava_ros.contract.CHANNELS` order (NaN = not there; the area
+    channels are ignored: the areas come in as ``valve_areas``, the areas [m^2] held over the period that
+    ends at this sample). ``x_hat`` and ``std`` are full state vectors of the plant's layout (the
+    controller's input; the valve entries are ``valve_areas`` with std 0). ``channels`` lists the channels
+    the rig is expected to have (default all): a NaN on one of them counts as missing.
+    """
+
+    def __init__(
+        self,
+        params: PlantParams,
+        estimator: EstimatorParams | None = None,
+        *,
+        channels: tuple[str, ...] = MEASURED,
+        x0: np.ndarray | None = None,
+    ) -> None:
+        unknown = [c for c in channels if c not in MEASURED]
+        if unknown:
+            raise EstimationError(f"unknown channel {unknown[0]!r}; the filter uses {', '.join(MEASURED)}")
+        self.params = params
+        self.options = EstimatorParams() if estimator is None else estimator
+        self.layout: StateLayout = layout_for(params.model)
+        self.n = self.layout.n_paper
+        self.m = self.n + 1
+        self.dt = params.integration.dt
+        self.expected_bits = sum(1 << MEASURED.index(c) for c in channels)
+        self._R = self.options.sensors.noise_std(params.integration.control_rate_hz)[MEASURED_INDEX] ** 2
+        lim = hyd.area_limits(params)
+        passive = hyd.passive_areas(params)
+        self._levels = [
+            np.unique(np.append(np.linspace(lo, hi, AREA_LEVELS), pa))
+            for (lo, hi), pa in zip(lim, passive, strict=True)
+        ]
+        pl = [int(np.argmin(np.abs(lv - pa))) for lv, pa in zip(self._levels, passive, strict=True)]
+        self._passive_level: tuple[int, int] = (pl[0], pl[1])
+        self._models: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._patterns: dict[tuple[int, int, int], Pattern] = {}
+        self._level_cache: dict[tuple[float, float], tuple[int, int]] = {}
+        self._scale = self._prior_std()
+        self._x0 = x0
+        self.reset()
+
+    # ------------------------------------------------------------------------------------ design
+
+    def _augmented(self, levels: tuple[int, int]) -> AugmentedModel:
+        o = self.options
+        return augmented_model(
+            self.params,
+            (float(self._levels[0][levels[0]]), float(self._levels[1][levels[1]])),
+            road_velocity_psd=o.road_velocity_psd,
+            road_leak_time=o.road_leak_time,
+            flow_error_psd=(o.flow_error_psd, o.flow_error_psd),
+            accel_error_psd=o.accel_error_psd,
+        )
+
+    def _model(self, levels: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Phi, Qd, H) at the area levels (cached)."""
+        if levels not in self._models:
+            am = self._augmented(levels)
+            Phi, Qd = am.discretise(self.dt)
+            self._models[levels] = (Phi, Qd, am.H)
+        return self._models[levels]
+
+    def _prior_std(self) -> np.ndarray:
+        """Stationary std of z with the valves passive and no measurement: the health rule's reference and
+        the scaling of every Riccati solve (the sampled model has the same stationary covariance)."""
+        return np.sqrt(np.diag(self._augmented(self._passive_level).stationary_covariance()))
+
+    def pattern(self, bits: int, levels: tuple[int, int]) -> Pattern:
+        """The steady-state filter of channel bits (bit j = MEASURED[j] present) at area ``levels``."""
+        key = (bits, *levels)
+        pat = self._patterns.get(key)
+        if pat is None:
+            pat = self._solve(bits, levels)
+            self._patterns[key] = pat
+            self.counters.patterns_solved += 1
+        return pat
+
+    def _solve(self, bits: int, levels: tuple[int, int]) -> Pattern:
+        Phi, Qd, H = self._model(levels)
+        S = self._scale  # solve in coordinates scaled by the prior std: the raw states span 1e-3 .. 1e5
+        Phis = Phi * S[None, :] / S[:, None]
+        Qs = Qd / np.outer(S, S)
+        rows = [j for j in range(len(MEASURED)) if bits & (1 << j)]
+        p = len(MEASURED)
+        K = np.zeros((self.m, p))
+        if rows:
+            Hs = H[rows] * S[None, :]
+            R = np.diag(self._R[rows])
+            try:
+                Ps = scipy.linalg.solve_discrete_are(Phis.T, Hs.T, Qs, R)
+            except (np.linalg.LinAlgError, ValueError) as err:
+                raise EstimationError(
+                    f"the filter's Riccati equation has no solution for channels {self.channel_names(bits)}: {err}; "
+                    "check that every channel's noise std is > 0"
+                ) from err
+            Ss = Hs @ Ps @ Hs.T + R
+            Ks = np.linalg.solve(Ss, Hs @ Ps).T
+            K[:, rows] = Ks * S[:, None]  # z = diag(S) zs
+            Pf = (np.eye(self.m) - Ks @ Hs) @ Ps
+        else:
+            Ps = scipy.linalg.solve_discrete_lyapunov(Phis, Qs)
+            Pf = Ps
+        Pf = 0.5 * (Pf + Pf.T)
+        Hs_all = H * S[None, :]
+        S_diag = np.einsum("ij,jk,ik->i", Hs_all, Ps, Hs_all) + self._R
+        Pp = Phis @ Pf @ Phis.T + Qs
+        std_f = np.sqrt(np.abs(np.diag(Pf)))
+        return Pattern(
+            Phi=np.ascontiguousarray(Phi),
+            H=np.ascontiguousarray(H),
+            K=np.ascontiguousarray(K),
+            S_diag=S_diag,
+            std_filtered=std_f * S,
+            std_predicted=np.sqrt(np.abs(np.diag(Pp))) * S,
+            ratio=std_f,  # already relative to the prior std (the scaling)
+        )
+
+    @staticmethod
+    def channel_names(bits: int) -> list[str]:
+        return [c for j, c in enumerate(MEASURED) if bits & (1 << j)]
+
+    def warm_up(self) -> None:
+        """Solve the patterns of the expected channels at every pair of the bistate levels (min, passive,
+        max), so a node pays no Riccati solve in its loop when all channels are there."""
+        for l1 in {0, self._passive_level[0], len(self._levels[0]) - 1}:
+            for l2 in {0, self._passive_level[1], len(self._levels[1]) - 1}:
+                self.pattern(self.expected_bits, (l1, l2) if self.options.follow_valves else self._passive_level)
+
+    # ----------------------------------------------------------------------------------- running
+
+    def reset(self) -> None:
+        """Back to the initial estimate (``x0`` or rest) with cleared counters; cached gains are kept."""
+        self.counters = EstimatorCounters(patterns_solved=len(self._patterns))
+        self._z = np.zeros(self.m)
+        if self._x0 is not None:
+            self._z[: self.n] = np.asarray(self._x0, dtype=float)[: self.n]
+        self._zp = np.zeros(self.m)
+        self._r = np.zeros(len(MEASURED))
+        self._zo = self._z.copy()
+        self._t: float | None = None
+        self._held: tuple[int, int] = self._passive_level  # areas over the period before the sample (latency)
+        self._bits = self.expected_bits
+        self._last: Pattern | None = None
+
+    def levels_of(self, valve_areas: np.ndarray | tuple[float, float]) -> tuple[int, int]:
+        """The area levels the propagated model uses for ``valve_areas`` (the passive ones if not following)."""
+        if not self.options.follow_valves:
+            return self._passive_level
+        key = (float(valve_areas[0]), float(valve_areas[1]))
+        lv = self._level_cache.get(key)
+        if lv is None:
+            if not all(math.isfinite(a) for a in key):
+                raise EstimationError(f"valve areas must be finite, got {key}: pass the areas the valves hold")
+            lv = (int(np.argmin(np.abs(self._levels[0] - key[0]))), int(np.argmin(np.abs(self._levels[1] - key[1]))))
+            if len(self._level_cache) < 4096:
+                self._level_cache[key] = lv
+        return lv
+
+    def update(
+        self, t: float, y: np.ndarray, valve_areas: np.ndarray | tuple[float, float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One period: the sample ``y`` (CHANNELS order) at time ``t`` [s] with the areas held over the
+        period that ends now. Returns (x_hat, std), full layout vectors (new arrays)."""
+        c = self.counters
+        now = self.levels_of(valve_areas)
+        latent = self.options.sensors.latency_samples > 0
+        prop = self._held if latent else now  # the period the sample's state went through
+        if self._t is not None:
+            gap = round((t - self._t) / self.dt)
+            if gap > 1:  # periods without a sample: predict through them
+                Phi = self._model(prop)[0]
+                for _ in range(gap - 1):
+                    self._z = Phi @ self._z
+                c.missed_periods += gap - 1
+        self._t = t
+        bits = _finite_bits(y, MEASURED_INDEX)
+        c.missing_samples += bin(self.expected_bits & ~bits).count("1")
+        pat = self.pattern(bits, prop)
+        gated = _predict_innovate(
+            self._z, y, MEASURED_INDEX, bits, pat.Phi, pat.H, pat.S_diag, self.options.gate_sigma**2, self._zp, self._r
+        )
+        if gated:
+            c.outliers += bin(gated).count("1")
+            bits &= ~gated
+            pat = self.pattern(bits, prop)
+        out = self.pattern(bits, now) if latent else pat
+        _correct(self._zp, self._r, bits, pat.K, out.Phi if latent else np.eye(self.m), self._z, self._zo)
+        c.updates += 1
+        present = np.array([bool(bits & (1 << j)) for j in range(len(MEASURED))])
+        c.innovation_sq[present] += self._r[present] ** 2 / pat.S_diag[present]
+        c.innovation_n[present] += 1
+        self._held = now
+        self._bits = bits
+        self._last = pat
+        if not self.healthy:
+            c.unhealthy_updates += 1
+        x = np.empty(self.layout.size)
+        x[: self.n] = self._zo[: self.n]
+        x[self.layout.av1], x[self.layout.av2] = float(valve_areas[0]), float(valve_areas[1])
+        std = np.zeros(self.layout.size)
+        std[: self.n] = (out.std_predicted if latent else pat.std_filtered)[: self.n]
+        return x, std
+
+    # ----------------------------------------------------------------------------------- health
+
+    @property
+    def road_estimate(self) -> float:
+        """Estimated road displacement x_d [m] at the output time."""
+        return float(self._zo[self.n])
+
+    def health(self, bits: int | None = None) -> tuple[bool, str]:
+        """(supported, reason) for channel ``bits`` (default: those of the last update)."""
+        b = self._bits if bits is None else bits
+        pat = self.pattern(b, self._passive_level)
+        ratio = pat.ratio[: self.n]
+        worst = int(np.argmax(ratio))
+        names = self.layout.names
+        missing = self.channel_names(self.expected_bits & ~b)
+        gone = f"channels missing: {', '.join(missing)}; " if missing else ""
+        if ratio[worst] > self.options.health_ratio:
+            return False, (
+                f"{gone}{names[worst]} is estimated no better than the model alone "
+                f"(posterior/prior std {ratio[worst]:.2f} > {self.options.health_ratio})"
+            )
+        return True, f"{gone}worst state {names[worst]}: posterior/prior std {ratio[worst]:.2f}"
+
+    @property
+    def healthy(self) -> bool:
+        return self.health()[0]
+
+    @property
+    def reason(self) -> str:
+        return self.health()[1]
+
+
+def check_channels(channels: tuple[str, ...]) -> tuple[str, ...]:
+    """Validate a channel list (for options and the CLI)."""
+    for ch in channels:
+        if ch not in MEASURED:
+            raise ParameterError("channels", f"unknown channel {ch!r}; valid: {', '.join(MEASURED)}")
+    return channels
+
+
+__all__ = ["EstimationError", "EstimatorCounters", "EstimatorParams", "KalmanEstimator", "Pattern", "conductances_for"]

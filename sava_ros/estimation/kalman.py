@@ -15,11 +15,12 @@ compiled code. With ``latency_samples = 1`` (the default sensor model) the sampl
 period: the filter runs one period behind and its output is predicted one period ahead with the areas
 held now.
 
-Health rule: an estimate is *supported* when every state of the paper's X is estimated with a
-steady-state error standard deviation below ``health_ratio`` times the standard deviation the model alone
-gives it (the stationary open-loop covariance under the same road and model-error noise). A state the
-channels left cannot see keeps a ratio of 1; a ratio over 0.9 means the sensors add almost nothing to the
-prior, and the controller would switch on the model's guess. ``healthy``/``reason`` report it per
+Health rule: an estimate is *supported* when every velocity and pressure of the paper's X is estimated
+with a steady-state error standard deviation below ``health_ratio`` times the standard deviation the
+model alone gives it (the stationary open-loop covariance under the same road and model-error noise).
+A state the channels left cannot see keeps a ratio near 1: the sensors add almost nothing to the prior
+and the controller would switch on the model's guess. (The absolute positions are excluded: the road
+leak, not a sensor, bounds them.) ``healthy``/``reason`` report it per
 channel pattern (and the observability rank of the pattern is in :mod:`sava_ros.estimation.observability`).
 """
 
@@ -36,13 +37,19 @@ from sava_ros.errors import ParameterError, SavaError
 from sava_ros.estimation.model import MEASURED, MEASURED_INDEX, AugmentedModel, augmented_model, conductances_for
 from sava_ros.estimation.sensors import SensorParams
 from sava_ros.models import sava as hyd
-from sava_ros.models.layout import StateLayout, layout_for
+from sava_ros.models.layout import ModelKind, StateLayout, layout_for
 from sava_ros.models.params import PlantParams, Validated, param_field
-from sava_ros.road.random_road import DEFAULT_G_V
+from sava_ros.plant import kernels as K
+from sava_ros.plant.step import pack
 
 #: Area levels per valve the propagated model follows (uniform in [A_vmin, A_vmax], plus the passive
 #: opening exactly): a bistate law only ever commands A_vmin, A_vmax or the passive opening.
 AREA_LEVELS = 9
+
+
+#: Process-noise floors tried in turn, in prior-std^2 units per period: the sampled hydraulic poles
+#: (~exp(-100)) and near-noiseless states can make the Riccati pencil too ill-conditioned for scipy.
+QS_FLOORS = (1e-9, 1e-8, 1e-7, 1e-6)
 
 
 class EstimationError(SavaError, ValueError):
@@ -54,21 +61,31 @@ class EstimatorParams(Validated):
     """Tuning of the filter (docs/estimation.md explains each choice)."""
 
     road_velocity_psd: float = param_field(
-        DEFAULT_G_V, "(m/s)^2/Hz", "one-sided PSD of the road velocity (ISO 8608 class C at 50 km/h)", gt=0
+        1.0,
+        "(m/s)^2/Hz",
+        "one-sided PSD of the road velocity in the filter (~700x ISO 8608 class C at 50 km/h: a tyre-force "
+        "innovation is read as the road moving, not the bodies drifting)",
+        gt=0,
+        source="tuned",
     )
     road_leak_time: float = param_field(
-        1.0, "s", "time constant of the road-displacement leak (bounds the absolute positions)", gt=0
+        0.3, "s", "time constant of the road-displacement leak (bounds the absolute positions)", gt=0, source="tuned"
     )
     flow_error_psd: float = param_field(
         1e-11, "(m^3/s)^2/Hz", "model error of the linear orifice flow, per SAVA", ge=0, source="tuned"
     )
     accel_error_psd: float = param_field(
-        1e-2, "(m/s^2)^2/Hz", "unmodelled force per unit mass on every absolute velocity", ge=0, source="tuned"
+        1e-6, "(m/s^2)^2/Hz", "unmodelled force per unit mass on every absolute velocity", ge=0, source="tuned"
     )
     gate_sigma: float = param_field(6.0, "-", "innovations beyond this many sigmas are outliers", gt=0)
     health_ratio: float = param_field(
-        0.9, "-", "largest posterior/prior std ratio of any state for a supported estimate", gt=0, le=1.0
+        0.5,
+        "-",
+        "largest posterior/prior std ratio of any velocity or pressure for a supported estimate",
+        gt=0,
+        le=1.0,
     )
+    nonlinear_prediction: bool = True
     follow_valves: bool = False  # measured: the passive linearisation tracks better (docs/estimation.md)
     sensors: SensorParams = field(default_factory=SensorParams)
 
@@ -106,6 +123,7 @@ class Pattern:
     std_filtered: np.ndarray  # (m,) sqrt diag P(k|k)
     std_predicted: np.ndarray  # (m,) sqrt diag P(k+1|k)
     ratio: np.ndarray  # (m,) std_filtered / prior std
+    solved: bool = True  # False: scipy found no Riccati solution, the pattern runs open loop (unhealthy)
 
 
 @njit(cache=True)
@@ -118,25 +136,58 @@ def _finite_bits(y: np.ndarray, index: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def _predict_innovate(
+def _predict(
     z: np.ndarray,
-    y: np.ndarray,
-    index: np.ndarray,
-    bits: int,
+    a1: float,
+    a2: float,
     Phi: np.ndarray,
-    H: np.ndarray,
-    S_diag: np.ndarray,
-    gate2: float,
+    nonlinear: bool,
+    p: np.ndarray,
+    iso: bool,
+    leak: float,
+    buf: np.ndarray,
     zp: np.ndarray,
-    r: np.ndarray,
-) -> int:
-    """zp = Phi z; r_j = y_j - H_j zp for present channels (0 otherwise); returns the gated-out bits."""
+) -> None:
+    """zp = one period after z with the areas (a1, a2) held.
+
+    Linear: ``zp = Phi z``. Nonlinear: the plant's own stepping kernel (turbulent orifice, Eq. 4) on X with
+    the road at its model mean (x_d, x_d' = -x_d / tau) and ``x_d <- exp(-dt / tau) x_d``. ``buf`` is a
+    plant-layout work vector.
+    """
     m = z.shape[0]
+    n = m - 1
+    if nonlinear:
+        for i in range(n):
+            buf[i] = z[i]
+        buf[n], buf[n + 1] = a1, a2  # the valve-area states of the plant layout follow X
+        if iso:
+            K.advance_iso(buf, a1, a2, z[n], -leak * z[n], p)
+        else:
+            K.advance_lumped(buf, a1, a2, z[n], -leak * z[n], p)
+        for i in range(n):
+            zp[i] = buf[i]
+        zp[n] = Phi[n, n] * z[n]
+        return
     for i in range(m):
         s = 0.0
         for j in range(m):
             s += Phi[i, j] * z[j]
         zp[i] = s
+
+
+@njit(cache=True)
+def _innovate(
+    zp: np.ndarray,
+    y: np.ndarray,
+    index: np.ndarray,
+    bits: int,
+    H: np.ndarray,
+    S_diag: np.ndarray,
+    gate2: float,
+    r: np.ndarray,
+) -> int:
+    """r_j = y_j - H_j zp for the present channels (0 otherwise); returns the bits the gate rejects."""
+    m = zp.shape[0]
     out = 0
     for j in range(index.shape[0]):
         if bits & (1 << j):
@@ -152,10 +203,8 @@ def _predict_innovate(
 
 
 @njit(cache=True)
-def _correct(
-    zp: np.ndarray, r: np.ndarray, bits: int, K: np.ndarray, Phi_out: np.ndarray, z: np.ndarray, zo: np.ndarray
-) -> None:
-    """z = zp + K r over the present channels; zo = Phi_out z (the output, one period ahead if latent)."""
+def _correct(zp: np.ndarray, r: np.ndarray, bits: int, K: np.ndarray, z: np.ndarray) -> None:
+    """z = zp + K r over the present channels."""
     m = zp.shape[0]
     for i in range(m):
         s = zp[i]
@@ -163,11 +212,6 @@ def _correct(
             if bits & (1 << j):
                 s += K[i, j] * r[j]
         z[i] = s
-    for i in range(m):
-        s = 0.0
-        for j in range(m):
-            s += Phi_out[i, j] * z[j]
-        zo[i] = s
 
 
 class KalmanEstimator:
@@ -211,6 +255,11 @@ class KalmanEstimator:
         self._patterns: dict[tuple[int, int, int], Pattern] = {}
         self._level_cache: dict[tuple[float, float], tuple[int, int]] = {}
         self._scale = self._prior_std()
+        self._health: dict[int, tuple[bool, str]] = {}
+        self._p = pack(params)
+        self._iso = params.model is ModelKind.ISO
+        self._buf = np.zeros(self.layout.size)
+        self._gate2 = self.options.gate_sigma**2
         self._x0 = x0
         self.reset()
 
@@ -254,25 +303,35 @@ class KalmanEstimator:
         Phi, Qd, H = self._model(levels)
         S = self._scale  # solve in coordinates scaled by the prior std: the raw states span 1e-3 .. 1e5
         Phis = Phi * S[None, :] / S[:, None]
-        Qs = Qd / np.outer(S, S)
+        Qs0 = Qd / np.outer(S, S)
         rows = [j for j in range(len(MEASURED)) if bits & (1 << j)]
         p = len(MEASURED)
         K = np.zeros((self.m, p))
+        solved = True
         if rows:
             Hs = H[rows] * S[None, :]
             R = np.diag(self._R[rows])
-            try:
-                Ps = scipy.linalg.solve_discrete_are(Phis.T, Hs.T, Qs, R)
-            except (np.linalg.LinAlgError, ValueError) as err:
-                raise EstimationError(
-                    f"the filter's Riccati equation has no solution for channels {self.channel_names(bits)}: {err}; "
-                    "check that every channel's noise std is > 0"
-                ) from err
-            Ss = Hs @ Ps @ Hs.T + R
-            Ks = np.linalg.solve(Ss, Hs @ Ps).T
-            K[:, rows] = Ks * S[:, None]  # z = diag(S) zs
-            Pf = (np.eye(self.m) - Ks @ Hs) @ Ps
+            for floor in QS_FLOORS:
+                # a floor of process noise on every (scaled) state keeps the Riccati pencil off the unit circle
+                Qs = Qs0 + floor * np.eye(self.m)
+                try:
+                    Ps = scipy.linalg.solve_discrete_are(Phis.T, Hs.T, Qs, R)
+                    break
+                except (np.linalg.LinAlgError, ValueError):
+                    continue
+            else:  # no gain: the pattern predicts open loop and is reported unhealthy
+                solved = False
+                Qs = Qs0
+                Ps = scipy.linalg.solve_discrete_lyapunov(Phis, Qs)
+            if solved:
+                Ss = Hs @ Ps @ Hs.T + R
+                Ks = np.linalg.solve(Ss, Hs @ Ps).T
+                K[:, rows] = Ks * S[:, None]  # z = diag(S) zs
+                Pf = (np.eye(self.m) - Ks @ Hs) @ Ps
+            else:
+                Pf = Ps
         else:
+            Qs = Qs0
             Ps = scipy.linalg.solve_discrete_lyapunov(Phis, Qs)
             Pf = Ps
         Pf = 0.5 * (Pf + Pf.T)
@@ -288,7 +347,16 @@ class KalmanEstimator:
             std_filtered=std_f * S,
             std_predicted=np.sqrt(np.abs(np.diag(Pp))) * S,
             ratio=std_f,  # already relative to the prior std (the scaling)
+            solved=solved,
         )
+
+    def slowest_error_mode(self, bits: int | None = None) -> tuple[float, np.ndarray]:
+        """(time constant [s], mode shape (m,)) of the slowest mode of the estimation error,
+        ``e(k+1) = (I - K H) Phi e(k)``, for channel ``bits`` (default all expected) with passive valves."""
+        pat = self.pattern(self.expected_bits if bits is None else bits, self._passive_level)
+        ev, vec = np.linalg.eig((np.eye(self.m) - pat.K @ pat.H) @ pat.Phi)
+        k = int(np.argmax(np.abs(ev)))
+        return -self.dt / math.log(abs(ev[k])), np.real(vec[:, k] / vec[np.argmax(np.abs(vec[:, k])), k])
 
     @staticmethod
     def channel_names(bits: int) -> list[str]:
@@ -314,6 +382,7 @@ class KalmanEstimator:
         self._zo = self._z.copy()
         self._t: float | None = None
         self._held: tuple[int, int] = self._passive_level  # areas over the period before the sample (latency)
+        self._held_areas: tuple[float, float] = hyd.passive_areas(self.params)
         self._bits = self.expected_bits
         self._last: Pattern | None = None
 
@@ -324,12 +393,25 @@ class KalmanEstimator:
         key = (float(valve_areas[0]), float(valve_areas[1]))
         lv = self._level_cache.get(key)
         if lv is None:
-            if not all(math.isfinite(a) for a in key):
-                raise EstimationError(f"valve areas must be finite, got {key}: pass the areas the valves hold")
             lv = (int(np.argmin(np.abs(self._levels[0] - key[0]))), int(np.argmin(np.abs(self._levels[1] - key[1]))))
             if len(self._level_cache) < 4096:
                 self._level_cache[key] = lv
         return lv
+
+    def _advance(self, z: np.ndarray, areas: tuple[float, float], levels: tuple[int, int], out: np.ndarray) -> None:
+        o = self.options
+        _predict(
+            z,
+            areas[0],
+            areas[1],
+            self._model(levels)[0],
+            o.nonlinear_prediction,
+            self._p,
+            self._iso,
+            1.0 / o.road_leak_time,
+            self._buf,
+            out,
+        )
 
     def update(
         self, t: float, y: np.ndarray, valve_areas: np.ndarray | tuple[float, float]
@@ -337,41 +419,47 @@ class KalmanEstimator:
         """One period: the sample ``y`` (CHANNELS order) at time ``t`` [s] with the areas held over the
         period that ends now. Returns (x_hat, std), full layout vectors (new arrays)."""
         c = self.counters
-        now = self.levels_of(valve_areas)
+        areas = (float(valve_areas[0]), float(valve_areas[1]))
+        if not (math.isfinite(areas[0]) and math.isfinite(areas[1])):
+            raise EstimationError(f"valve areas must be finite, got {areas}: pass the areas the valves held")
+        now = self.levels_of(areas)
         latent = self.options.sensors.latency_samples > 0
-        prop = self._held if latent else now  # the period the sample's state went through
+        prop, prop_areas = (self._held, self._held_areas) if latent else (now, areas)
         if self._t is not None:
             gap = round((t - self._t) / self.dt)
-            if gap > 1:  # periods without a sample: predict through them
-                Phi = self._model(prop)[0]
-                for _ in range(gap - 1):
-                    self._z = Phi @ self._z
-                c.missed_periods += gap - 1
+            for _ in range(gap - 1):  # periods without a sample: predict through them
+                self._advance(self._z, prop_areas, prop, self._zp)
+                self._z[:] = self._zp
+            c.missed_periods += max(0, gap - 1)
         self._t = t
         bits = _finite_bits(y, MEASURED_INDEX)
-        c.missing_samples += bin(self.expected_bits & ~bits).count("1")
+        c.missing_samples += (self.expected_bits & ~bits).bit_count()
         pat = self.pattern(bits, prop)
-        gated = _predict_innovate(
-            self._z, y, MEASURED_INDEX, bits, pat.Phi, pat.H, pat.S_diag, self.options.gate_sigma**2, self._zp, self._r
-        )
+        self._advance(self._z, prop_areas, prop, self._zp)
+        gated = _innovate(self._zp, y, MEASURED_INDEX, bits, pat.H, pat.S_diag, self._gate2, self._r)
         if gated:
-            c.outliers += bin(gated).count("1")
+            c.outliers += gated.bit_count()
             bits &= ~gated
             pat = self.pattern(bits, prop)
-        out = self.pattern(bits, now) if latent else pat
-        _correct(self._zp, self._r, bits, pat.K, out.Phi if latent else np.eye(self.m), self._z, self._zo)
+            self._r[:] = np.where([bool(bits & (1 << j)) for j in range(len(MEASURED))], self._r, 0.0)
+        _correct(self._zp, self._r, bits, pat.K, self._z)
+        if latent:
+            out = self.pattern(bits, now)
+            self._advance(self._z, areas, now, self._zo)
+        else:
+            out = pat
+            self._zo[:] = self._z
         c.updates += 1
-        present = np.array([bool(bits & (1 << j)) for j in range(len(MEASURED))])
-        c.innovation_sq[present] += self._r[present] ** 2 / pat.S_diag[present]
-        c.innovation_n[present] += 1
-        self._held = now
-        self._bits = bits
-        self._last = pat
-        if not self.healthy:
+        for j in range(len(MEASURED)):
+            if bits & (1 << j):
+                c.innovation_sq[j] += self._r[j] ** 2 / pat.S_diag[j]
+                c.innovation_n[j] += 1
+        self._held, self._held_areas, self._bits = now, areas, bits
+        if not self.health(bits)[0]:
             c.unhealthy_updates += 1
         x = np.empty(self.layout.size)
         x[: self.n] = self._zo[: self.n]
-        x[self.layout.av1], x[self.layout.av2] = float(valve_areas[0]), float(valve_areas[1])
+        x[self.layout.av1], x[self.layout.av2] = areas
         std = np.zeros(self.layout.size)
         std[: self.n] = (out.std_predicted if latent else pat.std_filtered)[: self.n]
         return x, std
@@ -384,20 +472,28 @@ class KalmanEstimator:
         return float(self._zo[self.n])
 
     def health(self, bits: int | None = None) -> tuple[bool, str]:
-        """(supported, reason) for channel ``bits`` (default: those of the last update)."""
+        """(supported, reason) for channel ``bits`` (default: those of the last update); see the module doc.
+
+        Judged on the velocities and pressures: the absolute positions are pinned by the road leak, not by
+        any sensor (their posterior/prior ratio is 0.8-0.96 whatever the channels), so they cannot decide.
+        """
         b = self._bits if bits is None else bits
-        pat = self.pattern(b, self._passive_level)
-        ratio = pat.ratio[: self.n]
-        worst = int(np.argmax(ratio))
-        names = self.layout.names
-        missing = self.channel_names(self.expected_bits & ~b)
-        gone = f"channels missing: {', '.join(missing)}; " if missing else ""
-        if ratio[worst] > self.options.health_ratio:
-            return False, (
-                f"{gone}{names[worst]} is estimated no better than the model alone "
-                f"(posterior/prior std {ratio[worst]:.2f} > {self.options.health_ratio})"
-            )
-        return True, f"{gone}worst state {names[worst]}: posterior/prior std {ratio[worst]:.2f}"
+        if b not in self._health:
+            pat = self.pattern(b, self._passive_level)
+            ratio = pat.ratio if pat.solved else np.ones(self.m)
+            judged = [k for k, name in enumerate(self.layout.names[: self.n]) if not name.startswith("x_")]
+            worst = max(judged, key=lambda k: ratio[k])
+            name, r, limit = self.layout.names[worst], ratio[worst], self.options.health_ratio
+            missing = self.channel_names(self.expected_bits & ~b)
+            gone = f"channels missing: {', '.join(missing)}; " if missing else "all channels; "
+            if r > limit:
+                self._health[b] = (
+                    False,
+                    f"{gone}{name} is estimated no better than the model alone (posterior/prior std {r:.2f} > {limit})",
+                )
+            else:
+                self._health[b] = (True, f"{gone}worst state {name}: posterior/prior std {r:.2f} <= {limit}")
+        return self._health[b]
 
     @property
     def healthy(self) -> bool:

@@ -203,8 +203,17 @@ def _innovate(
 
 
 @njit(cache=True)
-def _correct(zp: np.ndarray, r: np.ndarray, bits: int, K: np.ndarray, z: np.ndarray) -> None:
-    """z = zp + K r over the present channels."""
+def _correct(
+    zp: np.ndarray,
+    r: np.ndarray,
+    bits: int,
+    K: np.ndarray,
+    S_diag: np.ndarray,
+    z: np.ndarray,
+    innovation_sq: np.ndarray,
+    innovation_n: np.ndarray,
+) -> None:
+    """z = zp + K r over the present channels; accumulates the normalised innovations of the counters."""
     m = zp.shape[0]
     for i in range(m):
         s = zp[i]
@@ -212,6 +221,10 @@ def _correct(zp: np.ndarray, r: np.ndarray, bits: int, K: np.ndarray, z: np.ndar
             if bits & (1 << j):
                 s += K[i, j] * r[j]
         z[i] = s
+    for j in range(r.shape[0]):
+        if bits & (1 << j):
+            innovation_sq[j] += r[j] * r[j] / S_diag[j]
+            innovation_n[j] += 1
 
 
 class KalmanEstimator:
@@ -260,6 +273,10 @@ class KalmanEstimator:
         self._iso = params.model is ModelKind.ISO
         self._buf = np.zeros(self.layout.size)
         self._gate2 = self.options.gate_sigma**2
+        self._latent = self.options.sensors.latency_samples > 0
+        self._nonlinear = self.options.nonlinear_prediction
+        self._leak = 1.0 / self.options.road_leak_time
+        self._x_template = np.zeros(self.layout.size)
         self._x0 = x0
         self.reset()
 
@@ -291,7 +308,7 @@ class KalmanEstimator:
 
     def pattern(self, bits: int, levels: tuple[int, int]) -> Pattern:
         """The steady-state filter of channel bits (bit j = MEASURED[j] present) at area ``levels``."""
-        key = (bits, *levels)
+        key = (bits, levels[0], levels[1])
         pat = self._patterns.get(key)
         if pat is None:
             pat = self._solve(bits, levels)
@@ -398,20 +415,8 @@ class KalmanEstimator:
                 self._level_cache[key] = lv
         return lv
 
-    def _advance(self, z: np.ndarray, areas: tuple[float, float], levels: tuple[int, int], out: np.ndarray) -> None:
-        o = self.options
-        _predict(
-            z,
-            areas[0],
-            areas[1],
-            self._model(levels)[0],
-            o.nonlinear_prediction,
-            self._p,
-            self._iso,
-            1.0 / o.road_leak_time,
-            self._buf,
-            out,
-        )
+    def _advance(self, z: np.ndarray, areas: tuple[float, float], Phi: np.ndarray, out: np.ndarray) -> None:
+        _predict(z, areas[0], areas[1], Phi, self._nonlinear, self._p, self._iso, self._leak, self._buf, out)
 
     def update(
         self, t: float, y: np.ndarray, valve_areas: np.ndarray | tuple[float, float]
@@ -423,45 +428,42 @@ class KalmanEstimator:
         if not (math.isfinite(areas[0]) and math.isfinite(areas[1])):
             raise EstimationError(f"valve areas must be finite, got {areas}: pass the areas the valves held")
         now = self.levels_of(areas)
-        latent = self.options.sensors.latency_samples > 0
-        prop, prop_areas = (self._held, self._held_areas) if latent else (now, areas)
-        if self._t is not None:
+        prop, prop_areas = (self._held, self._held_areas) if self._latent else (now, areas)
+        if self._t is not None and t - self._t > 1.5 * self.dt:  # periods without a sample: predict through
             gap = round((t - self._t) / self.dt)
-            for _ in range(gap - 1):  # periods without a sample: predict through them
-                self._advance(self._z, prop_areas, prop, self._zp)
+            Phi = self._model(prop)[0]
+            for _ in range(gap - 1):
+                self._advance(self._z, prop_areas, Phi, self._zp)
                 self._z[:] = self._zp
-            c.missed_periods += max(0, gap - 1)
+            c.missed_periods += gap - 1
         self._t = t
         bits = _finite_bits(y, MEASURED_INDEX)
-        c.missing_samples += (self.expected_bits & ~bits).bit_count()
+        if bits != self.expected_bits:
+            c.missing_samples += (self.expected_bits & ~bits).bit_count()
         pat = self.pattern(bits, prop)
-        self._advance(self._z, prop_areas, prop, self._zp)
+        self._advance(self._z, prop_areas, pat.Phi, self._zp)
         gated = _innovate(self._zp, y, MEASURED_INDEX, bits, pat.H, pat.S_diag, self._gate2, self._r)
         if gated:
             c.outliers += gated.bit_count()
             bits &= ~gated
             pat = self.pattern(bits, prop)
-            self._r[:] = np.where([bool(bits & (1 << j)) for j in range(len(MEASURED))], self._r, 0.0)
-        _correct(self._zp, self._r, bits, pat.K, self._z)
-        if latent:
+        _correct(self._zp, self._r, bits, pat.K, pat.S_diag, self._z, c.innovation_sq, c.innovation_n)
+        if self._latent:
             out = self.pattern(bits, now)
-            self._advance(self._z, areas, now, self._zo)
+            self._advance(self._z, areas, out.Phi, self._zo)
+            std_src = out.std_predicted
         else:
-            out = pat
             self._zo[:] = self._z
+            std_src = pat.std_filtered
         c.updates += 1
-        for j in range(len(MEASURED)):
-            if bits & (1 << j):
-                c.innovation_sq[j] += self._r[j] ** 2 / pat.S_diag[j]
-                c.innovation_n[j] += 1
         self._held, self._held_areas, self._bits = now, areas, bits
         if not self.health(bits)[0]:
             c.unhealthy_updates += 1
-        x = np.empty(self.layout.size)
+        x = self._x_template.copy()
         x[: self.n] = self._zo[: self.n]
         x[self.layout.av1], x[self.layout.av2] = areas
-        std = np.zeros(self.layout.size)
-        std[: self.n] = (out.std_predicted if latent else pat.std_filtered)[: self.n]
+        std = self._x_template * 0.0
+        std[: self.n] = std_src[: self.n]
         return x, std
 
     # ----------------------------------------------------------------------------------- health

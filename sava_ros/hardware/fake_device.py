@@ -11,6 +11,9 @@ commands clamped to its valve range, its own command watchdog to the fail-safe o
 - ``silent``: after ``silent_after`` samples it sends nothing more;
 - ``wrong-version``: it speaks protocol major version PROTOCOL_MAJOR + 1.
 
+``sensor_model="rig"`` puts the samples through the default sensor model of
+:mod:`sava_ros.estimation.sensors` (noise, bias, LVDT steps, latency); ``"ideal"`` sends exact channels.
+
 Run ``python -m sava_ros.hardware.fake_device --pty`` to get a port path on stdout for ``SerialBackend``.
 """
 
@@ -76,6 +79,7 @@ class FakeDevice:
         sensor_mask: int = ALL_CHANNELS,
         device_id: int = 0x5A7A0001,
         seed: int = 0,
+        sensor_model: str = "ideal",
     ) -> None:
         for name, value, low in (
             ("sample_rate_hz", sample_rate_hz, 1),
@@ -106,6 +110,7 @@ class FakeDevice:
         self.failsafe = np.asarray(hyd.passive_areas(self.params))
         self._rng = random.Random(seed)
         self._seed = seed
+        self.sensor_model = sensor_model
         self._has_reset = False
         self.frames_sent = 0
         self.tx_dropped = 0
@@ -122,7 +127,9 @@ class FakeDevice:
         self.samples_sent = 0
         self.parser = P.FrameParser()
         self._hello_due: float | None = None
-        self.sim = SimBackend(self.params, road=self.road, seed=self._seed, duration=self.road_duration)
+        self.sim = SimBackend(
+            self.params, road=self.road, seed=self._seed, duration=self.road_duration, sensor_model=self.sensor_model
+        )
         self.sim.open()
         self._send(self._hello())  # announce the boot
 
@@ -222,11 +229,12 @@ class FakeDevice:
         areas = self.failsafe if self._in_failsafe() else self.areas  # the device's own watchdog
         for _ in range(self.steps_per_sample):
             self.sim.write_areas(areas, 0.0)
-        while self.sim.read_sample(0.0) is not None:
-            pass  # the sim queues one sample per step; the device samples once per period
+        last = None
+        while (s := self.sim.read_sample(0.0)) is not None:
+            last = s  # the sim queues one sample per step; the device sends the newest once per period
         self._send(
             P.SampleMsg.from_channels(
-                self.sim.channels(),
+                self.sim.channels() if last is None else last.channels(),
                 t_us=self._t_us(),
                 cmd_seq=self.last_cmd_seq,
                 status=self._status(),
@@ -323,6 +331,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--road", default="swell", help="road spec of the simulated plant")
     ap.add_argument("--road-duration", type=float, default=60.0, help="record length of random roads [s]")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--sensor-model",
+        choices=["ideal", "rig"],
+        default="ideal",
+        help="rig: noise, bias, latency (docs/estimation.md)",
+    )
     args = ap.parse_args(argv)
     master, slave, path = open_pty()
     try:
@@ -338,6 +352,7 @@ def main(argv: list[str] | None = None) -> int:
             reset_after=args.reset_after,
             silent_after=args.silent_after,
             seed=args.seed,
+            sensor_model=args.sensor_model,
         )
     except SavaError as err:
         os.close(master)

@@ -13,6 +13,7 @@ from enum import StrEnum
 from typing import Any
 
 from sava_ros.errors import ParameterError
+from sava_ros.estimation.sensors import SensorParams
 from sava_ros.hardware.base import CHANNELS
 from sava_ros.models.params import Validated, param_field
 
@@ -69,6 +70,10 @@ class SerialOptions(Validated):
         return dataclasses.asdict(self)
 
 
+#: The simulated rig's sensor models by name (SimOptions.sensor_model).
+SENSOR_MODELS: dict[str, SensorParams] = {"ideal": SensorParams.ideal(), "rig": SensorParams()}
+
+
 @dataclass(frozen=True)
 class SimOptions(Validated):
     """Options of :class:`~sava_ros.hardware.sim_backend.SimBackend` other than the plant parameters."""
@@ -87,6 +92,16 @@ class SimOptions(Validated):
             "source": "-",
         },
     )
+    sensor_model: str = field(
+        default="ideal",
+        metadata={
+            "unit": "-",
+            "doc": "ideal: exact channels; rig: the default sensor model of sava_ros.estimation.sensors "
+            "(noise, bias, LVDT steps, one sample of latency; docs/estimation.md)",
+            "source": "-",
+            "choices": ["ideal", "rig"],
+        },
+    )
     noise_std: tuple[float, ...] = field(
         default=(),
         metadata={
@@ -98,6 +113,10 @@ class SimOptions(Validated):
     )
 
     def _check(self) -> None:
+        if self.sensor_model not in SENSOR_MODELS:
+            raise ParameterError(
+                "sensor_model", f"must be one of {', '.join(SENSOR_MODELS)}, got {self.sensor_model!r}"
+            )
         if self.noise_std and len(self.noise_std) != len(CHANNELS):
             raise ParameterError(
                 "noise_std", f"needs {len(CHANNELS)} values ({', '.join(CHANNELS)}) or none, got {len(self.noise_std)}"

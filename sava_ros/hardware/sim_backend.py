@@ -3,23 +3,27 @@
 ``SimBackend`` owns a :class:`~sava_ros.plant.step.Plant` and a road and advances the plant by one control
 period on every :meth:`write_areas` (lockstep with the driver: deterministic, never late). Its samples
 hold only what a rig measures (strokes, stroke rates, dP, accelerations of seat/sprung/unsprung and,
-optionally, valve area feedback), optionally with seeded Gaussian sensor noise, so a driver and a
-controller see on the bench what they will see on the rig.
+optionally, valve area feedback), seen through :class:`~sava_ros.estimation.sensors.SensorModel`:
+``sensor_model="ideal"`` (exact channels, the default) or ``"rig"`` (noise, bias, LVDT steps, one sample
+of latency), plus optional per-channel white noise, so a driver, an estimator and a controller see on
+the bench what they will see on the rig.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import deque
 from collections.abc import Mapping
 
 import numpy as np
 
-from sava_ros.contract import ACTUATOR_ENTRIES, VALVE_ENTRIES, ns_from_s, pack_state
+from sava_ros.contract import ns_from_s
 from sava_ros.errors import ParameterError
-from sava_ros.hardware.base import ACCEL_BODIES, CHANNELS, BackendBase, Fault, Sample
+from sava_ros.estimation.sensors import SensorModel, ideal_channels
+from sava_ros.hardware.base import CHANNELS, BackendBase, Fault, Sample
 from sava_ros.hardware.errors import HardwareError
-from sava_ros.hardware.options import SimOptions
+from sava_ros.hardware.options import SENSOR_MODELS, SimOptions
 from sava_ros.models.params import PlantParams
 from sava_ros.plant.step import Plant
 from sava_ros.road import make_road
@@ -45,6 +49,7 @@ class SimBackend(BackendBase):
         seed: int = SimOptions.seed,
         noise: Mapping[str, float] | None = None,
         valve_feedback: bool = SimOptions.valve_feedback,
+        sensor_model: str = SimOptions.sensor_model,
         x0: np.ndarray | None = None,
     ) -> None:
         self.params = PlantParams() if params is None else params
@@ -58,18 +63,19 @@ class SimBackend(BackendBase):
             if not (np.isfinite(std) and std >= 0):
                 raise ParameterError(f"noise.{name}", f"must be a finite standard deviation >= 0, got {std!r}")
             self._noise_std[CHANNELS.index(name)] = std
-        self._seed = seed
-        self._valve_feedback = valve_feedback
+        if sensor_model not in SENSOR_MODELS:
+            raise ParameterError("sensor_model", f"must be one of {', '.join(SENSOR_MODELS)}, got {sensor_model!r}")
+        sensors = dataclasses.replace(SENSOR_MODELS[sensor_model], valve_feedback=valve_feedback)
+        self.sensors = SensorModel(self.params, sensors, seed=seed, extra_noise=self._noise_std)
         self._x0 = x0
         self.plant = Plant(self.params, x0)
-        self._rng = np.random.default_rng(seed)
         self._queue: deque[Sample] = deque()
         self._open = False
 
     def open(self) -> None:
         """Restart the simulated rig at its initial state and queue the sample of t = 0."""
         self.plant = Plant(self.params, self._x0)
-        self._rng = np.random.default_rng(self._seed)
+        self.sensors.reset()
         self._queue.clear()
         self._open = True
         self._queue.append(self._measure())
@@ -103,17 +109,16 @@ class SimBackend(BackendBase):
         }
 
     def channels(self) -> np.ndarray:
-        """The noise-free (len(CHANNELS),) measurement of the current plant state."""
-        st = pack_state(self.params, self.plant.x, self.road.sample(self.plant.t), 0)
-        k = {n: i for i, n in enumerate(st.names)}
-        act = [k[n] for n in ACTUATOR_ENTRIES]
-        area = st.position[[k[n] for n in VALVE_ENTRIES]] if self._valve_feedback else np.full(2, np.nan)
-        return np.concatenate(
-            [st.position[act], st.velocity[act], st.effort[act], st.effort[[k[b] for b in ACCEL_BODIES]], area]
+        """The exact (len(CHANNELS),) measurement of the current plant state (no sensor model)."""
+        return ideal_channels(
+            self.params,
+            self.plant.x,
+            self.road.sample(self.plant.t),
+            valve_feedback=self.sensors.sensors.valve_feedback,
         )
 
     def _measure(self) -> Sample:
-        values = self.channels() + self._noise_std * self._rng.standard_normal(len(CHANNELS))
+        values = self.sensors.measure(self.plant.x, self.road.sample(self.plant.t))
         return Sample.from_channels(
             values,
             t_device_ns=ns_from_s(self.plant.t),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sava_ros.contract import CHANNELS
 from sava_ros.errors import ParameterError
 from sava_ros.hardware import HardwareError, make_backend
 from sava_ros.hardware.sim_backend import SimBackend
@@ -97,3 +98,16 @@ def test_options_and_lifecycle_errors() -> None:
     with sim:
         assert sim.faults() == [] and sim.diagnostics()["backend"] == "sim"
     assert sim.read_sample(0.0) is None
+
+
+def test_rig_sensor_model_is_seeded_delayed_and_noisy() -> None:
+    """sensor_model='rig' emits through the estimation package's default sensor model: same seed, same
+    samples; one sample of latency; noise of the documented size on top of the exact channels."""
+    a, b = run(SimBackend(seed=7, sensor_model="rig"), 200), run(SimBackend(seed=7, sensor_model="rig"), 200)
+    np.testing.assert_array_equal(a, b)
+    exact = run(SimBackend(seed=7), 200)
+    dp = CHANNELS.index("dp_seat")
+    delayed = a[1:, dp] - exact[:-1, dp]  # sample k+1 of the rig = state of step k, plus noise
+    assert 500 < np.std(delayed) < 2000  # SensorParams.dp_noise_std = 1 kPa
+    with pytest.raises(ParameterError, match="sensor_model"):
+        SimBackend(sensor_model="perfect")

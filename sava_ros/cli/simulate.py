@@ -7,13 +7,18 @@ from pathlib import Path
 
 import numpy as np
 
-from sava_ros.control.base import Case
+from sava_ros.contract import CHANNELS
+from sava_ros.control.base import Case, Controller
 from sava_ros.control.registry import CONTROLLERS, make_controller
 from sava_ros.errors import SavaError
+from sava_ros.estimation.kalman import KalmanEstimator
+from sava_ros.estimation.model import MEASURED
+from sava_ros.estimation.sensors import SensorModel
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams, load_params
 from sava_ros.road import make_road, road_specs
-from sava_ros.sim.simulate import simulate
+from sava_ros.road.base import RoadProfile
+from sava_ros.sim.simulate import EstimatedRun, simulate, simulate_estimated
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
@@ -56,6 +61,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_run_arguments(p)
     p.add_argument("--out", type=Path, default=Path("run.csv"), help="output .csv or .npz (default run.csv)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--estimator",
+        choices=["none", "kalman"],
+        default="none",
+        help="kalman: the controller sees the Kalman estimate from the rig's sensor model (docs/estimation.md) "
+        "instead of the true state (default none)",
+    )
+    p.add_argument(
+        "--drop-channels",
+        default="",
+        help="with --estimator kalman: comma-separated channels the rig lacks (NaN), e.g. acc_seat,dp_seat",
+    )
     p.set_defaults(func=run)
 
 
@@ -63,14 +80,20 @@ def run(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     road = make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
     controller = make_controller(args.controller, params, args.case)
-    result = simulate(
-        params,
-        road,
-        controller,
-        duration=args.duration,
-        progress=not args.no_progress and args.duration >= 20.0,
-        meta={"seed": args.seed, "speed_kmh": args.speed_kmh},
-    )
+    meta = {"seed": args.seed, "speed_kmh": args.speed_kmh}
+    estimated = None
+    if args.estimator == "kalman":
+        estimated = run_estimated(params, road, controller, args, meta)
+        result = estimated.result
+    else:
+        result = simulate(
+            params,
+            road,
+            controller,
+            duration=args.duration,
+            progress=not args.no_progress and args.duration >= 20.0,
+            meta=meta,
+        )
     out: Path = args.out
     if out.suffix not in (".csv", ".npz"):
         raise SavaError(f"--out must end in .csv or .npz, got {out.name!r}")
@@ -85,5 +108,39 @@ def run(args: argparse.Namespace) -> int:
         f"RMS {np.sqrt(np.mean(a**2)):.3f} m/s^2; stroke used seat {100 * u1:.0f} %, "
         f"suspension {100 * u2:.0f} %{'  (RATTLE SPACE EXCEEDED)' if max(u1, u2) > 1 else ''}"
     )
+    if estimated is not None:
+        c = estimated.counters
+        errors = ", ".join(f"{k} {100 * v:.1f} %" for k, v in estimated.error_rms_ratio().items())
+        print(f"estimation error RMS / state RMS: {errors}")
+        health = "healthy" if estimated.healthy else f"NOT SUPPORTED ({estimated.reason})"
+        print(f"estimator: {c.updates} updates, {c.missing_samples} missing, {c.outliers} outliers; {health}")
     print(f"wrote {out}")
     return 0
+
+
+def run_estimated(
+    params: PlantParams, road: RoadProfile, controller: Controller, args: argparse.Namespace, meta: dict[str, object]
+) -> EstimatedRun:
+    """The run with sensor model -> Kalman filter -> controller in the loop (default sensor model)."""
+    dropped = tuple(c for c in args.drop_channels.split(",") if c)
+    unknown = [c for c in dropped if c not in CHANNELS]
+    if unknown:
+        raise SavaError(f"--drop-channels: unknown channel {unknown[0]!r}; valid: {', '.join(CHANNELS)}")
+    sensors = DroppedChannels(params, dropped, seed=args.seed)
+    estimator = KalmanEstimator(params, channels=tuple(c for c in MEASURED if c not in dropped))
+    return simulate_estimated(
+        params, road, controller, duration=args.duration, estimator=estimator, sensors=sensors, meta=meta
+    )
+
+
+class DroppedChannels(SensorModel):
+    """The default sensor model of a rig that lacks some channels (NaN)."""
+
+    def __init__(self, params: PlantParams, dropped: tuple[str, ...], *, seed: int) -> None:
+        super().__init__(params, seed=seed)
+        self._dropped = [CHANNELS.index(c) for c in dropped]
+
+    def measure(self, x: np.ndarray, road: tuple[float, float]) -> np.ndarray:
+        y = super().measure(x, road)
+        y[self._dropped] = np.nan
+        return y

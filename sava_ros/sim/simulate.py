@@ -147,6 +147,8 @@ class EstimatedRun:
     std: np.ndarray  # (N, layout.size)
     samples: np.ndarray  # (N, len(CHANNELS))
     counters: EstimatorCounters
+    healthy: bool = True  # the estimator's health after the last update
+    reason: str = ""
 
     def error_rms_ratio(self, skip: float = 0.0) -> dict[str, float]:
         """RMS of the estimation error of every state of the paper's X over its own RMS (after ``skip`` s)."""
@@ -212,4 +214,12 @@ def simulate_estimated(
     }
     info.update(meta or {})
     result = SimResult(params=params, t=t, x=xs, cmd=cmds, road=rs, meta=info)
-    return EstimatedRun(result=result, x_hat=xh, std=sd, samples=ys, counters=estimator.counters)
+    return EstimatedRun(
+        result=result,
+        x_hat=xh,
+        std=sd,
+        samples=ys,
+        counters=estimator.counters,
+        healthy=estimator.healthy,
+        reason=estimator.reason,
+    )

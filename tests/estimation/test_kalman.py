@@ -153,8 +153,8 @@ def test_without_the_gate_an_outlier_corrupts_the_estimate() -> None:
 
 #: 6 mg on every accelerometer: three times the default bias std.
 LARGE_BIAS = 0.06
-#: Absolute-position error with that bias [m]: bounded by the leak (measured ~0.09); a double
-#: integration of 0.06 m/s^2 would be 12 m after 20 s.
+#: Absolute-position error with that bias [m]: bounded by the leak (measured 0.10 in the last quarter);
+#: a double integration of 0.06 m/s^2 would be 12 m after 20 s.
 BIAS_POSITION_BOUND = 0.15
 
 

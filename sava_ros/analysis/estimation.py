@@ -1,0 +1,97 @@
+"""Tables 2 and 4 with the estimator in the loop, beside the full-state law (issue 11's acceptance).
+
+Case 4 (both SAVAs controlled by the Lyapunov law) is run twice on each road: on the true state and on
+the Kalman estimate from the default sensor model; both reductions are relative to the same passive run
+(case 1 needs no state). Also the estimation error RMS of every state relative to the state's own RMS.
+
+Run: ``.venv/bin/python -m sava_ros.analysis.estimation`` (120 s white-noise record, as ``sava reproduce``;
+``--quick`` for 20 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+
+from sava_ros.analysis.experiments import ExperimentConfig, default_params
+from sava_ros.analysis.metrics import reduction, table_value
+from sava_ros.analysis.paper import TABLES
+from sava_ros.control.base import Case
+from sava_ros.control.registry import make_controller
+from sava_ros.models.layout import ModelKind
+from sava_ros.sim.simulate import simulate, simulate_estimated
+
+#: The tables issue 11 accepts the estimator on (TEST 1: swell time response, white-noise transmissibility).
+ESTIMATOR_TABLES = (2, 4)
+
+
+@dataclass(frozen=True)
+class EstimatorRow:
+    """Case-4 reductions [%] (peak, RMS) of one table with full state and with the estimate."""
+
+    table: int
+    full_state: tuple[float, float]
+    estimated: tuple[float, float]
+    error_rms_ratio: dict[str, float]
+
+    @property
+    def difference(self) -> tuple[float, float]:
+        """Estimated minus full state [points]."""
+        return (self.estimated[0] - self.full_state[0], self.estimated[1] - self.full_state[1])
+
+
+def estimator_rows(
+    config: ExperimentConfig | None = None, *, model: ModelKind = ModelKind.LUMPED
+) -> list[EstimatorRow]:
+    """One row per table of :data:`ESTIMATOR_TABLES` (``model`` must be the tables' model)."""
+    cfg = ExperimentConfig() if config is None else config
+    params = default_params(model)
+    rows = []
+    for spec in (s for s in TABLES if s.number in ESTIMATOR_TABLES):
+        road, duration = cfg.road(spec.road), cfg.duration(spec.road)
+        passive = simulate(params, road, make_controller("passive", params, Case.PASSIVE), duration=duration)
+        full = simulate(params, road, make_controller("lyapunov", params, Case.BOTH), duration=duration)
+        est = simulate_estimated(params, road, make_controller("lyapunov", params, Case.BOTH), duration=duration)
+        base = table_value(passive, spec, cfg.metrics)
+        rows.append(
+            EstimatorRow(
+                table=spec.number,
+                full_state=reduction(table_value(full, spec, cfg.metrics), base),
+                estimated=reduction(table_value(est.result, spec, cfg.metrics), base),
+                error_rms_ratio=est.error_rms_ratio(),
+            )
+        )
+    return rows
+
+
+def markdown(rows: list[EstimatorRow]) -> str:
+    """The reductions table and the error table of docs/estimation.md."""
+    out = [
+        "| table | full state peak / RMS [%] | estimator peak / RMS [%] | difference [points] |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        d = r.difference
+        out.append(
+            f"| {r.table} | {r.full_state[0]:.1f} / {r.full_state[1]:.1f} | {r.estimated[0]:.1f} / "
+            f"{r.estimated[1]:.1f} | {d[0]:+.1f} / {d[1]:+.1f} |"
+        )
+    names = list(rows[0].error_rms_ratio)
+    out += ["", "| table | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for r in rows:
+        out.append(f"| {r.table} | " + " | ".join(f"{100 * r.error_rms_ratio[n]:.0f} %" for n in names) + " |")
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sava_ros.analysis.estimation", description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="20 s white-noise record instead of 120 s")
+    args = ap.parse_args(argv)
+    cfg = ExperimentConfig.quick() if args.quick else ExperimentConfig()
+    sys.stdout.write(markdown(estimator_rows(cfg)) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -11,10 +11,12 @@ Run: ``.venv/bin/python -m sava_ros.analysis.estimation`` (120 s white-noise rec
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
-from sava_ros.analysis.experiments import ExperimentConfig, default_params
+from sava_ros.analysis.experiments import PAPER_CONTROLLER, ExperimentConfig, ExperimentResults, default_params
 from sava_ros.analysis.metrics import reduction, table_value
 from sava_ros.analysis.paper import TABLES
 from sava_ros.control.base import Case
@@ -42,17 +44,26 @@ class EstimatorRow:
 
 
 def estimator_rows(
-    config: ExperimentConfig | None = None, *, model: ModelKind = ModelKind.LUMPED
+    config: ExperimentConfig | None = None,
+    *,
+    model: ModelKind = ModelKind.LUMPED,
+    results: ExperimentResults | None = None,
 ) -> list[EstimatorRow]:
-    """One row per table of :data:`ESTIMATOR_TABLES` (``model`` must be the tables' model)."""
+    """One row per table of :data:`ESTIMATOR_TABLES`; the passive and full-state runs are taken from
+    ``results`` (a ``sava reproduce`` grid of the same config) when given, else simulated."""
     cfg = ExperimentConfig() if config is None else config
     params = default_params(model)
     rows = []
     for spec in (s for s in TABLES if s.number in ESTIMATOR_TABLES):
         road, duration = cfg.road(spec.road), cfg.duration(spec.road)
-        passive = simulate(params, road, make_controller("passive", params, Case.PASSIVE), duration=duration)
-        full = simulate(params, road, make_controller("lyapunov", params, Case.BOTH), duration=duration)
-        est = simulate_estimated(params, road, make_controller("lyapunov", params, Case.BOTH), duration=duration)
+        if results is not None:
+            passive = results.get(model, spec.road, PAPER_CONTROLLER, Case.PASSIVE)
+            full = results.get(model, spec.road, PAPER_CONTROLLER, Case.BOTH)
+        else:
+            passive = simulate(params, road, make_controller("passive", params, Case.PASSIVE), duration=duration)
+            full = simulate(params, road, make_controller(PAPER_CONTROLLER, params, Case.BOTH), duration=duration)
+        law = make_controller(PAPER_CONTROLLER, params, Case.BOTH)
+        est = simulate_estimated(params, road, law, duration=duration)
         base = table_value(passive, spec, cfg.metrics)
         rows.append(
             EstimatorRow(
@@ -82,6 +93,26 @@ def markdown(rows: list[EstimatorRow]) -> str:
     for r in rows:
         out.append(f"| {r.table} | " + " | ".join(f"{100 * r.error_rms_ratio[n]:.0f} %" for n in names) + " |")
     return "\n".join(out)
+
+
+def write_estimator(rows: list[EstimatorRow], out: Path) -> list[Path]:
+    """estimator.md and estimator.json in a reproduction directory (results.json stays as it was)."""
+    md, js = out / "estimator.md", out / "estimator.json"
+    md.write_text(
+        "# Tables 2 and 4 with the Kalman estimator in the loop (TEST 1, case 4; docs/estimation.md)\n\n"
+        + markdown(rows)
+        + "\n"
+    )
+    data = {
+        str(r.table): {
+            "full_state": list(r.full_state),
+            "estimated": list(r.estimated),
+            "error_rms_ratio": r.error_rms_ratio,
+        }
+        for r in rows
+    }
+    js.write_text(json.dumps(data, indent=1) + "\n")
+    return [md, js]
 
 
 def main(argv: list[str] | None = None) -> int:

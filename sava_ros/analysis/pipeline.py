@@ -12,6 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from sava_ros.analysis.estimation import ESTIMATOR_TABLES, estimator_rows, write_estimator
 from sava_ros.analysis.experiments import ExperimentConfig, RunKey, plan, run_experiments
 from sava_ros.analysis.report import prepare_out, write_outputs
 from sava_ros.analysis.reproduction import Reproduction, summarise
@@ -28,13 +29,17 @@ class Outcome:
     """Wall-clock time [s] of the whole reproduction."""
 
 
-def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False, sensitivity: bool = True) -> Outcome:
-    """Run the grid (and the sensitivity variants) and write report.md, results.json and the figures."""
+def reproduce(
+    out: Path, config: ExperimentConfig, *, progress: bool = False, sensitivity: bool = True, estimator: bool = True
+) -> Outcome:
+    """Run the grid (and the sensitivity variants) and write report.md, results.json and the figures;
+    with ``estimator``, also estimator.md/.json: Tables 2 and 4 with the Kalman filter in the loop."""
     start = time.perf_counter()
     out = prepare_out(out)
     keys = plan(config.controllers)
     variants = VARIANTS if sensitivity else ()
-    total = len(keys) + count_runs(variants)
+    n_est = len(ESTIMATOR_TABLES) if estimator else 0
+    total = len(keys) + count_runs(variants) + n_est
     bar = tqdm(total=total, unit="run", desc="reproduce", file=sys.stderr, disable=not progress)
 
     def tick(_key: RunKey) -> None:
@@ -47,4 +52,6 @@ def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False, se
         bar.close()
     rep = summarise(res, sens)
     paths = write_outputs(rep, out)
+    if estimator:
+        paths += write_estimator(estimator_rows(config, results=res), out)
     return Outcome(rep, paths, total, time.perf_counter() - start)

@@ -132,3 +132,11 @@ def test_full_reproduce(tmp_path: Path, capsys) -> None:
         longer = compute_table(spec, res.cases(spec.model, spec.road), cfg.metrics).reductions()
         for case, (_, rms) in data["tables"][str(spec.number)]["ours"].items():
             assert abs(rms - longer[int(case)][1]) < LENGTH_RMS_POINTS, (spec.number, case)
+
+
+def test_estimator_column_is_written_beside_results_json(quick_out: Path) -> None:
+    """Tables 2 and 4 with the Kalman filter in the loop: their own files, results.json untouched."""
+    data = json.loads((quick_out / "estimator.json").read_text())
+    assert set(data) == {"2", "4"} and set(data["2"]) == {"full_state", "estimated", "error_rms_ratio"}
+    check_shape(json.loads((quick_out / "results.json").read_text()))  # no new key in results.json
+    assert "| 2 |" in (quick_out / "estimator.md").read_text()

@@ -272,6 +272,8 @@ class KalmanEstimator:
         self._p = pack(params)
         self._iso = params.model is ModelKind.ISO
         self._buf = np.zeros(self.layout.size)
+        if (self.layout.av1, self.layout.av2) != (self.n, self.n + 1):  # _predict fills the areas there
+            raise EstimationError(f"layout {self.layout.kind.value}: valve areas must follow the paper's X")
         self._gate2 = self.options.gate_sigma**2
         self._latent = self.options.sensors.latency_samples > 0
         self._nonlinear = self.options.nonlinear_prediction

@@ -3,25 +3,28 @@
 Model: :mod:`sava_ros.estimation.model` (passive equivalent linearisation, the controller's design
 model, with the road displacement as a leaky-random-walk state). Per period (1 kHz)::
 
-    z(k|k-1) = Phi(A_v) z(k-1|k-1)                  predict with the areas held over the period
+    z(k|k-1) = f(z(k-1|k-1), A_v)                    predict one period with the areas held over it
     r_j      = y_j - H_j z(k|k-1)                    innovation of every channel that is there (not NaN)
     gate     : r_j^2 > gate_sigma^2 S_jj  -> channel j is dropped for this sample, counted as an outlier
-    z(k|k)   = z(k|k-1) + K r                        K: steady-state gain of this (channels, areas) pattern
+    z(k|k)   = z(k|k-1) + K r                        K: steady-state gain of this channel pattern
 
-The gain of each pattern (which channels are present, which area level each valve is at) is the
-solution of the filter's discrete algebraic Riccati equation (``scipy.linalg.solve_discrete_are``),
-solved once when the pattern first occurs and cached, so an update costs two matrix-vector products in
-compiled code. With ``latency_samples = 1`` (the default sensor model) the sample describes the previous
-period: the filter runs one period behind and its output is predicted one period ahead with the areas
-held now.
+``f`` is the plant's own stepping kernel (turbulent orifice, Eq. 4) with the commanded areas, so the
+propagated model follows the valves (``nonlinear_prediction=False``: ``Phi z`` of the linearisation,
+which leaves dP errors of 35-80 % on a switching run; docs/estimation.md). The gain of each pattern
+(which channels are present; with ``follow_valves`` also the area level of each valve) is the solution of
+the filter's discrete algebraic Riccati equation (``scipy.linalg.solve_discrete_are``) for the
+linearisation, solved once when the pattern first occurs and cached, so an update costs one plant step
+and a few matrix-vector products in compiled code. With ``latency_samples = 1`` (the default sensor
+model) the sample describes the previous period: the filter runs one period behind and its output is
+predicted one period ahead with the areas held now.
 
 Health rule: an estimate is *supported* when every velocity and pressure of the paper's X is estimated
-with a steady-state error standard deviation below ``health_ratio`` times the standard deviation the
-model alone gives it (the stationary open-loop covariance under the same road and model-error noise).
-A state the channels left cannot see keeps a ratio near 1: the sensors add almost nothing to the prior
-and the controller would switch on the model's guess. (The absolute positions are excluded: the road
-leak, not a sensor, bounds them.) ``healthy``/``reason`` report it per
-channel pattern (and the observability rank of the pattern is in :mod:`sava_ros.estimation.observability`).
+with a steady-state error standard deviation at most ``health_ratio`` (0.5) times the standard deviation
+the model alone gives it (the stationary open-loop covariance under the same road and model-error
+noise). A state the channels left cannot see keeps a ratio near 1, and the controller would switch on the
+model's guess. (The absolute positions are excluded: the road leak, not a sensor, bounds them.)
+``healthy``/``reason`` report it per channel pattern; the observability rank of a pattern is in
+:mod:`sava_ros.estimation.observability`.
 """
 
 from __future__ import annotations
@@ -33,8 +36,8 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from sava_ros.errors import ParameterError, SavaError
-from sava_ros.estimation.model import MEASURED, MEASURED_INDEX, AugmentedModel, augmented_model, conductances_for
+from sava_ros.estimation.errors import EstimationError
+from sava_ros.estimation.model import MEASURED, MEASURED_INDEX, AugmentedModel, augmented_model
 from sava_ros.estimation.sensors import SensorParams
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, StateLayout, layout_for
@@ -50,10 +53,6 @@ AREA_LEVELS = 9
 #: Process-noise floors tried in turn, in prior-std^2 units per period: the sampled hydraulic poles
 #: (~exp(-100)) and near-noiseless states can make the Riccati pencil too ill-conditioned for scipy.
 QS_FLOORS = (1e-9, 1e-8, 1e-7, 1e-6)
-
-
-class EstimationError(SavaError, ValueError):
-    """The estimator cannot be built or fed as asked."""
 
 
 @dataclass(frozen=True)
@@ -86,7 +85,7 @@ class EstimatorParams(Validated):
         le=1.0,
     )
     nonlinear_prediction: bool = True
-    follow_valves: bool = False  # measured: the passive linearisation tracks better (docs/estimation.md)
+    follow_valves: bool = False  # gains per area level: the same Table 2 (docs/estimation.md), 9x the solves
     sensors: SensorParams = field(default_factory=SensorParams)
 
 
@@ -403,7 +402,6 @@ class KalmanEstimator:
         self._held: tuple[int, int] = self._passive_level  # areas over the period before the sample (latency)
         self._held_areas: tuple[float, float] = hyd.passive_areas(self.params)
         self._bits = self.expected_bits
-        self._last: Pattern | None = None
 
     def levels_of(self, valve_areas: np.ndarray | tuple[float, float]) -> tuple[int, int]:
         """The area levels the propagated model uses for ``valve_areas`` (the passive ones if not following)."""
@@ -506,14 +504,3 @@ class KalmanEstimator:
     @property
     def reason(self) -> str:
         return self.health()[1]
-
-
-def check_channels(channels: tuple[str, ...]) -> tuple[str, ...]:
-    """Validate a channel list (for options and the CLI)."""
-    for ch in channels:
-        if ch not in MEASURED:
-            raise ParameterError("channels", f"unknown channel {ch!r}; valid: {', '.join(MEASURED)}")
-    return channels
-
-
-__all__ = ["EstimationError", "EstimatorCounters", "EstimatorParams", "KalmanEstimator", "Pattern", "conductances_for"]

@@ -13,7 +13,8 @@ import pytest
 
 from sava_ros.contract import CHANNELS
 from sava_ros.control.registry import make_controller
-from sava_ros.estimation.kalman import EstimationError, EstimatorParams, KalmanEstimator
+from sava_ros.estimation.errors import EstimationError
+from sava_ros.estimation.kalman import EstimatorParams, KalmanEstimator
 from sava_ros.estimation.model import MEASURED
 from sava_ros.estimation.sensors import SensorModel, SensorParams
 from sava_ros.models.params import PlantParams

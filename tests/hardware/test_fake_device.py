@@ -11,8 +11,9 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from sava_ros.estimation.sensors import SensorParams
 from sava_ros.hardware import protocol as P
-from sava_ros.hardware.fake_device import FakeDeviceThread
+from sava_ros.hardware.fake_device import FakeDevice, FakeDeviceThread, open_pty
 
 BOUND = 5.0  # s, upper bound of every wait
 
@@ -108,3 +109,15 @@ def test_the_command_line_refuses_bad_options_in_one_line() -> None:
     )
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.strip() == "error: sample_rate_hz: must be >= 1, got 0"
+
+
+@pytest.mark.parametrize("model", ["ideal", "rig"])
+def test_the_device_samples_through_the_chosen_sensor_model(model: str) -> None:
+    master, slave, _ = open_pty()
+    try:
+        device = FakeDevice(master, sensor_model=model)
+        expected = SensorParams() if model == "rig" else SensorParams.ideal()
+        assert device.sim.sensors.sensors == expected
+    finally:
+        os.close(master)
+        os.close(slave)

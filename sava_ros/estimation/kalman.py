@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
+from sava_ros.contract import ACCEL_BODIES
 from sava_ros.estimation.errors import EstimationError
 from sava_ros.estimation.model import MEASURED, MEASURED_INDEX, AugmentedModel, augmented_model
 from sava_ros.estimation.sensors import SensorParams
@@ -84,6 +85,7 @@ class EstimatorParams(Validated):
         gt=0,
         le=1.0,
     )
+    estimate_bias: bool = True  # a bias state per accelerometer, prior std sensors.acc_bias_std (0: none)
     nonlinear_prediction: bool = True
     follow_valves: bool = False  # gains per area level: the same Table 2 (docs/estimation.md), 9x the solves
     sensors: SensorParams = field(default_factory=SensorParams)
@@ -154,7 +156,7 @@ def _predict(
     plant-layout work vector.
     """
     m = z.shape[0]
-    n = m - 1
+    n = buf.shape[0] - 2  # the paper's X (the plant layout adds the two valve areas)
     if nonlinear:
         for i in range(n):
             buf[i] = z[i]
@@ -165,7 +167,8 @@ def _predict(
             K.advance_lumped(buf, a1, a2, z[n], -leak * z[n], p)
         for i in range(n):
             zp[i] = buf[i]
-        zp[n] = Phi[n, n] * z[n]
+        for i in range(n, m):  # road and bias states: decoupled leaks, diagonal in Phi
+            zp[i] = Phi[i, i] * z[i]
         return
     for i in range(m):
         s = 0.0
@@ -251,7 +254,8 @@ class KalmanEstimator:
         self.options = EstimatorParams() if estimator is None else estimator
         self.layout: StateLayout = layout_for(params.model)
         self.n = self.layout.n_paper
-        self.m = self.n + 1
+        self._bias_std = self.options.sensors.acc_bias_std if self.options.estimate_bias else 0.0
+        self.m = self.n + 1 + (len(ACCEL_BODIES) if self._bias_std > 0 else 0)  # X, x_d, accelerometer biases
         self.dt = params.integration.dt
         self.expected_bits = sum(1 << MEASURED.index(c) for c in channels)
         self._R = self.options.sensors.noise_std(params.integration.control_rate_hz)[MEASURED_INDEX] ** 2
@@ -292,6 +296,7 @@ class KalmanEstimator:
             road_leak_time=o.road_leak_time,
             flow_error_psd=(o.flow_error_psd, o.flow_error_psd),
             accel_error_psd=o.accel_error_psd,
+            bias_std=self._bias_std,
         )
 
     def _model(self, levels: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

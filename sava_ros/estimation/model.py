@@ -131,8 +131,14 @@ def augmented_model(
     road_leak_time: float,
     flow_error_psd: tuple[float, float],
     accel_error_psd: float,
+    bias_std: float = 0.0,
+    bias_time: float = 100.0,
 ) -> AugmentedModel:
     """The augmented model with the valves at ``areas`` [m^2].
+
+    With ``bias_std`` > 0 z ends with one bias state per accelerometer (ACCEL_BODIES order), a slow
+    Gauss-Markov process of stationary std ``bias_std`` [m/s^2] and time constant ``bias_time`` [s],
+    added to its accelerometer's row of H.
 
     Noise intensities are one-sided PSDs (the two-sided intensity of continuous white noise is half):
     ``road_velocity_psd`` [(m/s)^2/Hz] on x_d'; ``flow_error_psd`` [(m^3/s)^2/Hz] per SAVA, the flow the
@@ -144,17 +150,24 @@ def augmented_model(
     lay = layout_for(params.model)
     lm = linear_model(params, conductances=conductances_for(params, areas))
     n = lay.n_paper
-    F = np.zeros((n + 1, n + 1))
+    nb = len(ACCEL_BODIES) if bias_std > 0 else 0
+    F = np.zeros((n + 1 + nb, n + 1 + nb))
     F[:n, :n], F[:n, n] = lm.A, lm.E
     F[n, n] = -1.0 / road_leak_time
-    w = np.zeros(n + 1)
+    w = np.zeros(n + 1 + nb)
     w[n] = road_velocity_psd / 2.0
+    for b in range(nb):
+        F[n + 1 + b, n + 1 + b] = -1.0 / bias_time
+        w[n + 1 + b] = 2.0 * bias_std**2 / bias_time  # stationary variance q tau / 2 = bias_std^2
     for i, (sv, psd) in enumerate(zip(params.savas, flow_error_psd, strict=True)):
         w[lay.dp1 if i == 0 else lay.dp2] = hyd.alpha(sv, params.fluid) ** 2 * psd / 2.0
     for _, _, iv in lay.bodies:
         if iv is not None:
             w[iv] = accel_error_psd / 2.0
-    H = measurement_matrix(lm)
+    H = np.zeros((len(MEASURED), n + 1 + nb))
+    H[:, : n + 1] = measurement_matrix(lm)
+    for b, body in enumerate(ACCEL_BODIES[:nb]):
+        H[MEASURED.index(f"acc_{body}"), n + 1 + b] = 1.0
     return AugmentedModel(layout=lay, F=F, Wc=np.diag(w), H=H)
 
 

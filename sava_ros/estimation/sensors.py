@@ -121,6 +121,12 @@ class SensorModel:
         self.bias[_ACC] = self.sensors.acc_bias_std * self._rng.standard_normal(int(_ACC.sum()))
         self._delay: deque[np.ndarray] = deque(maxlen=self.sensors.latency_samples + 1)
 
+    def reset_noise(self) -> None:
+        """Restart the noise sequence and the delay line, keeping the bias (which a test may have set)."""
+        bias = self.bias.copy()
+        self.reset()
+        self.bias = bias
+
     def measure(self, x: np.ndarray, road: tuple[float, float]) -> np.ndarray:
         """The sample the rig delivers now, given the true state ``x`` of this period (CHANNELS order)."""
         clean = ideal_channels(self.params, x, road, valve_feedback=self.sensors.valve_feedback)

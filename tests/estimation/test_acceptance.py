@@ -3,7 +3,7 @@
 Tables 2 and 4 (120 s white-noise record, as ``sava reproduce``) within ACCEPT_POINTS of the full-state
 law, except Table 4's peak: on the white-noise road the true absolute positions follow the road's
 random walk, which no rig channel observes, and the law weights them (docs/estimation.md section 6:
-measured +8.5 points, the estimator isolating better). That cell is bounded, not accepted.
+measured +6.6 points, the estimator isolating better). That cell is bounded, not accepted.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 from sava_ros.analysis.estimation import estimator_rows
 
 ACCEPT_POINTS = 5.0  # issue 11
-#: Table 4 peak: measured +8.5 points (see the module doc); a regression beyond this fails.
+#: Table 4 peak: measured +6.6 points (+8.5 without bias states; see the module doc).
 TABLE4_PEAK_BOUND = 12.0
 
 

@@ -154,22 +154,33 @@ def test_without_the_gate_an_outlier_corrupts_the_estimate() -> None:
 
 #: 6 mg on every accelerometer: three times the default bias std.
 LARGE_BIAS = 0.06
-#: Absolute-position error with that bias [m]: bounded by the leak (measured 0.10 in the last quarter);
-#: a double integration of 0.06 m/s^2 would be 12 m after 20 s.
-BIAS_POSITION_BOUND = 0.15
+#: Absolute-position error with that bias [m], with the bias states (measured 0.0075 in the last quarter)
+#: and without them (0.10: bounded by the leak); a double integration of 0.06 m/s^2 would be 12 m in 20 s.
+BIAS_POSITION_BOUND = 0.02
+BIAS_POSITION_BOUND_WITHOUT_STATES = 0.15
+#: Growth allowed between the quarters [m] (the bias-state run sits at the mm level).
+BIAS_GROWTH_SLACK = 0.005
 
 
 def test_accelerometer_bias_does_not_make_the_positions_drift() -> None:
-    """A constant bias on every accelerometer over 20 s of a random road: the leaky road model keeps the
-    absolute-position error bounded (a pure random walk would integrate the bias twice)."""
+    """A constant bias on every accelerometer over 20 s of a random road: the bias states take it out of
+    the absolute positions; without them the leaky road model still keeps the error bounded (a pure random
+    walk would integrate the bias twice), but ~20x larger."""
     sensors = SensorModel(PlantParams(), SensorParams(acc_bias_std=0.0))
     sensors.bias[[CHANNELS.index(c) for c in ("acc_seat", "acc_sprung", "acc_unsprung")]] = LARGE_BIAS
-    r = run(sensors=sensors, road="white-noise", duration=20.0)
-    err = r.x_hat[:, :3] - r.result.x[:, :3]
-    first, last = np.abs(err[5000:10000]).max(), np.abs(err[15000:]).max()
-    assert last < 2.0 * first + 1e-3  # no growth from the first to the last quarter
-    assert last < BIAS_POSITION_BOUND
-    assert max(r.error_rms_ratio()[n] for n in ("v_a", "v_s", "v_u")) < 3 * VELOCITY_PRESSURE_BOUND
+    errors = {}
+    for estimate_bias in (True, False):
+        sensors.reset_noise()
+        r = run(
+            sensors=sensors, road="white-noise", duration=20.0, options=EstimatorParams(estimate_bias=estimate_bias)
+        )
+        err = np.abs(r.x_hat[:, :3] - r.result.x[:, :3])
+        errors[estimate_bias] = (err[5000:10000].max(), err[15000:].max())
+        assert max(r.error_rms_ratio()[n] for n in ("v_a", "v_s", "v_u")) < 3 * VELOCITY_PRESSURE_BOUND
+    for first, last in errors.values():
+        assert last < 2.0 * first + BIAS_GROWTH_SLACK  # no growth from the second to the last quarter
+    assert errors[True][1] < BIAS_POSITION_BOUND
+    assert errors[False][1] < BIAS_POSITION_BOUND_WITHOUT_STATES
 
 
 def test_wrong_initial_state_converges(nominal: EstimatedRun) -> None:
@@ -198,14 +209,18 @@ def test_wrong_initial_state_converges(nominal: EstimatedRun) -> None:
 CONVERGED_SLACK = np.r_[[2e-3] * 2, [5e-3] * 2, [2e3] * 2]
 
 
-def test_slowest_error_mode_is_the_common_motion() -> None:
-    est = KalmanEstimator(PlantParams())
+def test_slowest_error_modes_are_the_common_motion_and_a_bias() -> None:
+    """Without bias states the slowest error mode is the common motion of every body (~8 s); with them
+    (the default) it is one accelerometer's bias, held near its prior (~100 s, the bias time constant)."""
+    est = KalmanEstimator(PlantParams(), EstimatorParams(estimate_bias=False))
     tau, mode = est.slowest_error_mode()
-    assert 1.0 < tau < 30.0  # documented: ~8 s with the default road model
-    names = est.layout.names
-    velocities = [k for k, n in enumerate(names[: est.n]) if n.startswith("v_")]
+    assert 1.0 < tau < 30.0  # documented: 8.0 s
+    velocities = [k for k, n in enumerate(est.layout.names[: est.n]) if n.startswith("v_")]
     share = np.abs(mode[velocities]) / np.abs(mode[velocities]).max()
     assert np.all(share > 0.9)  # every body's velocity in the same proportion: the common motion
+    biased = KalmanEstimator(PlantParams())
+    tau_b, mode_b = biased.slowest_error_mode()
+    assert 30.0 < tau_b <= 100.0 and np.argmax(np.abs(mode_b)) > biased.n  # a bias state, not X
 
 
 def test_valves_switch_and_the_prediction_follows_them(nominal: EstimatedRun) -> None:

@@ -5,7 +5,7 @@ domain, starts the peer process with the graph launcher, and prints figures with
 baseline of the same run (SingleThreadedExecutor, two processes, deserialized messages). No assertions:
 the numbers go into docs/ros_runtime.md.
 
-Cases:
+Cases (the last row is the node runtime's own loop, from ``bench_graph.py``):
 - ``rtt``: a 20-entry JointState goes to the peer and comes back unchanged (peer deserializes and
   republishes, or with ``raw`` forwards the serialized bytes untouched).
 - ``lockstep``: the "plant" publishes a 20-entry state, the "controller" answers a 2-entry command, the plant
@@ -282,6 +282,12 @@ def main() -> int:
         for name, periods in cases:
             med, p99, mean = summary(periods)
             print(f"{name:44s} {med:10.1f} {p99:9.1f} {mean:9.1f} {1e6 / mean:9.0f} {med / base:7.2f}")
+        # the node runtime's primitive: a bare wait-set loop on both sides (benchmarks/bench_graph.py)
+        from bench_graph import bare_round_trip
+
+        rate, med, p99 = bare_round_trip(args.rounds)
+        name = "rtt cross-process wait set, raw, both sides"
+        print(f"{name:44s} {med:10.1f} {p99:9.1f} {1e6 / rate:9.1f} {rate:9.0f} {med / base:7.2f}")
         conv = conversion_cost(args.rounds * 5)
         ser, des = serialization_cost(args.rounds * 5)
         print(f"\nno transport: build state + parse command {conv:.1f} us/step ({conv / base:.3f} x base)")

@@ -50,3 +50,7 @@ class BagError(SavaError, OSError):
 
 class GraphError(SavaError, RuntimeError):
     """The node graph could not start, lost a node, or did not finish."""
+
+
+class StudyError(SavaError, ValueError):
+    """A sweep spec is invalid (unknown axis, bad value or range), or an output directory holds another study."""

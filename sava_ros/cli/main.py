@@ -18,6 +18,7 @@ from sava_ros.errors import SavaError
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sava_ros.cli.simulate",
     "sava_ros.cli.tune",
+    "sava_ros.cli.sweep",
     "sava_ros.cli.graph",
     "sava_ros.cli.bag",
     "sava_ros.cli.reproduce",

@@ -61,7 +61,9 @@ class Engine:
 
 
 @contextmanager
-def open_engine(*, workers: int | None = None, scheduler: str | None = None) -> Iterator[Engine]:
+def open_engine(
+    *, workers: int | None = None, scheduler: str | None = None, connect_timeout: float = CONNECT_TIMEOUT_S
+) -> Iterator[Engine]:
     """An engine on ``scheduler`` (an address) or on a local cluster of ``workers`` processes (default: one
     per core); the local cluster and its processes are gone when the block ends."""
     from distributed import Client, LocalCluster
@@ -73,7 +75,7 @@ def open_engine(*, workers: int | None = None, scheduler: str | None = None) -> 
     cluster = None
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+            client = Client(scheduler, timeout=connect_timeout)
         except (OSError, TimeoutError, ValueError) as err:
             raise StudyError(
                 f"cannot reach the Dask scheduler at {scheduler!r} ({err}); start one with `dask scheduler` "
@@ -84,7 +86,7 @@ def open_engine(*, workers: int | None = None, scheduler: str | None = None) -> 
             n_workers=workers or default_workers(),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",  # a free port: several studies (and users) may share a machine
             silence_logs=logging.ERROR,
         )
         client = Client(cluster)

@@ -15,7 +15,7 @@ from tqdm import tqdm
 from sava_ros.analysis.experiments import ExperimentConfig, RunKey, plan, run_experiments
 from sava_ros.analysis.report import prepare_out, write_outputs
 from sava_ros.analysis.reproduction import Reproduction, summarise
-from sava_ros.analysis.sensitivity import VARIANTS, count_runs, run_sensitivity
+from sava_ros.analysis.sensitivity import VARIANTS, MapLike, count_runs, run_sensitivity
 
 
 @dataclass(frozen=True)
@@ -28,8 +28,13 @@ class Outcome:
     """Wall-clock time [s] of the whole reproduction."""
 
 
-def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False, sensitivity: bool = True) -> Outcome:
-    """Run the grid (and the sensitivity variants) and write report.md, results.json and the figures."""
+def reproduce(
+    out: Path, config: ExperimentConfig, *, progress: bool = False, sensitivity: bool = True, map_: MapLike = map
+) -> Outcome:
+    """Run the grid (and the sensitivity variants) and write report.md, results.json and the figures.
+
+    ``map_`` runs the sensitivity variants (the CLI passes the study engine's map); any map gives the same
+    results.json, byte for byte."""
     start = time.perf_counter()
     out = prepare_out(out)
     keys = plan(config.controllers)
@@ -42,7 +47,7 @@ def reproduce(out: Path, config: ExperimentConfig, *, progress: bool = False, se
 
     try:
         res = run_experiments(config, keys, on_run=tick)
-        sens = run_sensitivity(config, variants, on_run=tick)
+        sens = run_sensitivity(config, variants, on_run=tick, map_=map_)
     finally:
         bar.close()
     rep = summarise(res, sens)

@@ -8,8 +8,9 @@ table cell over the variants to say whether a difference from the paper can come
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 from sava_ros.analysis.experiments import (
@@ -28,6 +29,8 @@ from sava_ros.errors import SavaError
 from sava_ros.models.params import PlantParams
 
 ParamsChange = Callable[[PlantParams], PlantParams]
+#: A drop-in for the built-in ``map(fn, items)``: results in the order of ``items``.
+MapLike = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
 
 
 def _identity(p: PlantParams) -> PlantParams:
@@ -168,9 +171,22 @@ def run_variant(
 
 
 def run_sensitivity(
-    config: ExperimentConfig, variants: Sequence[Variant] = VARIANTS, on_run: Callable[[RunKey], None] | None = None
+    config: ExperimentConfig,
+    variants: Sequence[Variant] = VARIANTS,
+    on_run: Callable[[RunKey], None] | None = None,
+    *,
+    map_: MapLike = map,
 ) -> list[SensitivityResult]:
-    return [run_variant(v, config, on_run) for v in variants]
+    """Every variant, one task each through ``map_`` (the built-in ``map``, or a cluster's map: the studies
+    engine passes its own, which this layer must not import). ``on_run`` is called for each run of a
+    variant once the variant is back, so a progress bar counts runs whichever map ran them."""
+    results = []
+    for variant, result in zip(variants, map_(partial(run_variant, config=config), variants), strict=True):
+        for key in variant_keys(variant):
+            if on_run is not None:
+                on_run(key)
+        results.append(result)
+    return results
 
 
 def count_runs(variants: Sequence[Variant] = VARIANTS) -> int:

@@ -7,8 +7,10 @@ import sys
 import time
 from pathlib import Path
 
+from sava_ros.cli.sweep import add_engine_arguments
 from sava_ros.control.lyapunov import DEFAULT_GAINS_FILE
 from sava_ros.errors import SavaError
+from sava_ros.studies.engine import open_engine
 from sava_ros.studies.tuning import TuneSettings, tune
 
 
@@ -29,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--maxiter", type=int, default=TuneSettings.maxiter, help="generations of the search")
     p.add_argument("--popsize", type=int, default=TuneSettings.popsize, help="population size per dimension")
+    add_engine_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -40,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     models = ("lumped", "iso") if args.model == "both" else (args.model,)
     settings = TuneSettings(seed=args.seed, maxiter=args.maxiter, popsize=args.popsize)
     t0 = time.perf_counter()
-    gains = tune(models, settings, progress=lambda s: print(s, file=sys.stderr))
+    with open_engine(workers=args.workers, scheduler=args.scheduler) as engine:
+        gains = tune(models, settings, progress=lambda s: print(s, file=sys.stderr), workers=engine.map)
     if args.out.exists() and args.model != "both":
         from sava_ros.control.lyapunov import LyapunovGains
 

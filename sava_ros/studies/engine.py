@@ -40,11 +40,16 @@ class Engine:
     def n_workers(self) -> int:
         return max(1, len(self.client.scheduler_info().get("workers", {})))
 
-    def map(self, fn: Callable[[T], R], items: Iterable[T]) -> list[R]:
-        """``list(map(fn, items))`` on the cluster: results in the order of ``items``."""
+    def map(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[R]:
+        """``map(fn, items)`` on the cluster: every task is submitted now, results come in the order of
+        ``items`` as each is ready (so a caller's progress bar moves)."""
         futures = self.client.map(fn, list(items), pure=False)
+        return self._in_order(futures)
+
+    def _in_order(self, futures: list[Any]) -> Iterator[Any]:
         try:
-            return list(self.client.gather(futures))
+            for future in futures:
+                yield future.result()
         finally:
             self.client.cancel(futures)
 

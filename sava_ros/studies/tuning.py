@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import scipy.optimize
 
+from sava_ros.analysis.sensitivity import MapLike
 from sava_ros.control.base import Case, FixedValves
 from sava_ros.control.lyapunov import LyapunovBistate, LyapunovGains
 from sava_ros.models.layout import layout_for
@@ -110,8 +111,13 @@ def tune(
     *,
     base: PlantParams | None = None,
     progress: Callable[[str], None] | None = None,
+    workers: MapLike | None = None,
 ) -> LyapunovGains:
-    """Tuned weights for each model, with provenance (objective, roads, seed, code revision)."""
+    """Tuned weights for each model, with provenance (objective, roads, seed, code revision).
+
+    ``workers`` (a map such as the study engine's) evaluates each generation in parallel; the population
+    is then updated once per generation ('deferred', which scipy requires for parallel evaluation), so the
+    result depends on the seed alone, not on the map or the number of workers."""
     settings = settings or TuneSettings()
     weights: dict[str, tuple[float, ...]] = {}
     scores: dict[str, dict[str, float]] = {}
@@ -130,6 +136,7 @@ def tune(
             tol=1e-4,
             init="sobol",
             x0=np.zeros(n),
+            **({} if workers is None else {"workers": workers, "updating": "deferred"}),
         )
         weights[model] = tuple(float(f"{w:.6g}") for w in 10.0**res.x)
         scores[model] = {
@@ -142,7 +149,8 @@ def tune(
     provenance = {
         "method": "scipy.optimize.differential_evolution over log10 of the diagonal weights W in "
         f"A^T Q + Q A = -W (scaled coordinates), bounds {list(LOG_BOUNDS)}, "
-        f"maxiter {settings.maxiter}, popsize {settings.popsize}",
+        f"maxiter {settings.maxiter}, popsize {settings.popsize}, "
+        f"{'deferred (parallel)' if workers is not None else 'immediate'} updating",
         "objective": "mean over roads (swell, white-noise) and cases 2-4 of (peak + RMS seat acceleration) "
         f"/ (2 x passive) + {RATTLE_PENALTY} x rattle-space excess + {TIRE_PENALTY} x tyre-force RMS "
         f"increase beyond {TIRE_MARGIN:.0%} of passive",

@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Run every point of SPEC.yaml (docs/studies.md) and write results.parquet, results.csv, "
         "report.md and the plots into --out. Rows are saved as they finish; --resume continues a stopped sweep.",
     )
-    p.add_argument("spec", type=Path, help="sweep spec (YAML), e.g. config/sweep_example.yaml")
+    p.add_argument("spec", type=Path, help="sweep spec (YAML), e.g. config/sweeps/sweep_example.yaml")
     p.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     add_engine_arguments(p)
     p.add_argument("--resume", action="store_true", help="skip the points already in --out")

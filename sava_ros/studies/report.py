@@ -160,7 +160,22 @@ def report_markdown(spec: SweepSpec, frame: pd.DataFrame, figures: list[str]) ->
         best = ok.sort_values(metric, kind="stable").head(TOP)
         lines += [f"## Best {min(TOP, len(ok))} points by {metric}", ""]
         lines += _markdown_table(best, ["point", *axes, metric, f"{metric}_reduction", TYRE, "tyre_rms_change"])
+        spans = sorted(
+            (
+                (float(main_effects(frame, a, metric)["mean"].max() - main_effects(frame, a, metric)["mean"].min()), a)
+                for a in axes
+            ),
+            reverse=True,
+        )
         lines += ["", f"## Main effects on {metric} [{METRICS[metric]}]", ""]
+        lines += [
+            "Axes by how far their level moves the mean "
+            + metric
+            + ": "
+            + ", ".join(f"{a} ({span:.3g} {METRICS[metric]})" for span, a in spans)
+            + ".",
+            "",
+        ]
         for axis in axes:
             eff = main_effects(frame, axis, metric).reset_index()
             eff.columns = [axis, "mean", "min", "max", "count"]

@@ -130,5 +130,5 @@ def test_unreadable_spec_files(tmp_path: Path) -> None:
 
 
 def test_example_spec_in_config_is_valid() -> None:
-    s = load_spec(CONFIG / "sweep_example.yaml")
+    s = load_spec(CONFIG / "sweeps" / "sweep_example.yaml")
     assert len(s.points()) >= 8

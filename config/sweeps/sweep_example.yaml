@@ -2,8 +2,8 @@
 # controller depend on the valve's minimum opening (A_vmin / A_vmax, both SAVAs) and on the oil's bulk
 # modulus, which the paper does not give? 5 x 4 grid = 20 points, each run also passive for the reduction.
 #
-#   sava sweep config/sweep_example.yaml --out out/sweep_example            # local cluster, one worker per core
-#   sava sweep config/sweep_example.yaml --out out/sweep_example --scheduler tcp://head:8786
+#   sava sweep config/sweeps/sweep_example.yaml --out out/sweep_example            # local cluster, one worker per core
+#   sava sweep config/sweeps/sweep_example.yaml --out out/sweep_example --scheduler tcp://head:8786
 name: case-4 gain vs A_vmin ratio and bulk modulus
 base:
   model: lumped            # TEST 1 (lumped occupant); iso = TEST 2

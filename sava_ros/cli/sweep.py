@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from sava_ros.studies.engine import open_engine
@@ -34,8 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)  # every point is checked before a cluster starts
-    with open_engine(workers=args.workers, scheduler=args.scheduler) as engine:
-        outcome = run_sweep(spec, args.out, engine, resume=args.resume, progress=not args.no_progress)
+    try:
+        with open_engine(workers=args.workers, scheduler=args.scheduler) as engine:
+            outcome = run_sweep(spec, args.out, engine, resume=args.resume, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"sava sweep: the finished points are in {args.out}; continue with --resume", file=sys.stderr)
+        raise
     failed = int((outcome.frame["error"] != "").sum())
     print(
         f"wrote {len(outcome.frame)} rows into {args.out} ({outcome.ran} simulated now in {outcome.tasks} tasks, "

@@ -317,6 +317,12 @@ def parse_spec(data: Any) -> SweepSpec:
     if not isinstance(axes_data, Mapping) or not axes_data:
         raise StudyError("axes: give at least one axis (a mapping of parameter name to values or range)")
     axes = tuple(_parse_axis(k, v, design) for k, v in axes_data.items())
+    owner: dict[str, str] = {}
+    for axis in axes:
+        for target in expand(axis.name):
+            if target in owner:
+                raise StudyError(f"axes: {owner[target]} and {axis.name} both set {target}; keep one of them")
+            owner[target] = axis.name
     if design == "grid":
         if "samples" in m:
             raise StudyError("samples: applies to random and lhs designs; a grid runs every combination")

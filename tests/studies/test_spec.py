@@ -101,6 +101,10 @@ def test_random_design_is_seeded_and_integer_axes_stay_integers() -> None:
         ({"base": {}, "axes": {}}, "axes: give at least one axis"),
         ({"axes": {"fluid.beta": [1.0e9]}, "base": {"parameters": {"road": "swell"}}}, "set it in base.road"),
         (spec({"fluid.beta": [1.0e9]}, report={"metric": "comfort"}), "report.metric: must be one of"),
+        (
+            spec({"sava.A_vmin_ratio": [0.3], "sava_seat.A_vmin_ratio": [0.4]}),
+            "sava.A_vmin_ratio and sava_seat.A_vmin_ratio both set sava_seat.A_vmin_ratio",
+        ),
     ],
 )
 def test_bad_spec_is_one_clear_error(doc: dict, message: str) -> None:

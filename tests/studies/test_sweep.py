@@ -115,19 +115,20 @@ def test_unreachable_scheduler_is_one_clear_error() -> None:
 def test_a_killed_worker_does_not_lose_the_sweep(tmp_path: Path) -> None:
     spec = parse_spec({**TINY, "batch": 1})
     reference_rows = [row for pt in spec.points() for row in run_batch([pt])]
-    killed: list[int] = []
+    lost: list[str] = []
     with open_engine(workers=2) as engine:
         pids = engine.client.run(os.getpid)
 
         def kill_one(_rows: list[dict[str, Any]]) -> None:
-            if not killed:  # the other worker is busy or has queued tasks: they must be re-run elsewhere
-                pid = next(iter(pids.values()))
-                os.kill(pid, signal.SIGKILL)
-                killed.append(pid)
+            busy = {addr: keys for addr, keys in engine.client.processing().items() if keys}
+            if not lost and busy:  # kill a worker in the middle of a task: that task must run again
+                addr, keys = next(iter(busy.items()))
+                os.kill(pids[addr], signal.SIGKILL)
+                lost.extend(keys)
 
         res = run_sweep(spec, tmp_path, engine, on_rows=kill_one, report=False)
         assert set(engine.client.run(os.getpid).values()) != set(pids.values())  # the nanny restarted it
-    assert killed and res.ran == 6
+    assert lost and res.ran == 6
     from sava_ros.studies.sweep import rows_frame
 
     same(res.frame, rows_frame(reference_rows))

@@ -6,8 +6,8 @@ compiled-kernel load are outside the timing). In the same process one bare ``sim
 run and one in-process point (its run, the passive run and the metrics) are timed (median of REPEATS
 after a warm-up). The engine's cost per task is measured directly, as the round trip of TASKS no-op
 tasks (each sending a point and returning a row of the sweep's size) on the 1-worker cluster, and printed
-against the bare ``simulate`` call; the 1-worker sweep's time beyond 64 in-process points is printed
-too (it also holds the file writes and the load's noise).
+against the bare ``simulate`` call. The machine is shared, so the share of the wall time each worker
+process held a core is measured too, and the ratio is also printed at equal core share.
 
 Run: .venv/bin/python benchmarks/bench_sweep.py   (note ``uptime`` beside the figures: the machine is shared)
 """
@@ -68,22 +68,30 @@ def _echo(pt: RunPoint) -> list[dict[str, Any]]:
     return [{"point": pt.index, **dict.fromkeys(METRICS, 0.0), "error": ""}]
 
 
-def sweep_time(workers: int) -> tuple[float, int, float]:
-    """Wall time [s] and tasks of the 64-point sweep on ``workers`` local workers, and the round trip [s]
-    of one no-op task on the same cluster."""
+def _cpu() -> float:
+    return time.process_time()
+
+
+def sweep_time(workers: int) -> tuple[float, int, float, float]:
+    """Wall time [s] and tasks of the 64-point sweep on ``workers`` local workers, the round trip [s] of
+    one no-op task on the same cluster, and the share of the wall time the workers had a core: below 1
+    they waited for a core (other users of the machine) or for the engine."""
     s = spec()
     with open_engine(workers=workers) as engine, tempfile.TemporaryDirectory() as tmp:
         engine.client.run(_warm)
+        cpu0 = engine.client.run(_cpu)
         t0 = time.perf_counter()
         outcome = run_sweep(s, Path(tmp), engine, report=False)
         elapsed = time.perf_counter() - t0
+        cpu1 = engine.client.run(_cpu)
+        busy = sum(cpu1[a] - cpu0[a] for a in cpu0) / (elapsed * workers)
         points = s.points()[:1] * TASKS
         list(engine.map(_echo, points))  # warm-up
         t0 = time.perf_counter()
         list(engine.map(_echo, points))
         per_task = (time.perf_counter() - t0) / TASKS
     assert len(outcome.frame) == 64 and (outcome.frame["error"] == "").all()
-    return elapsed, outcome.tasks, per_task
+    return elapsed, outcome.tasks, per_task, busy
 
 
 def main() -> int:
@@ -93,21 +101,23 @@ def main() -> int:
     bare = median_time(lambda: simulate(params, road, make_controller("lyapunov", params, "both"), duration=DURATION))
     point = median_time(lambda: run_batch([pt]))
     n = len(spec().points())
-    one, tasks1, task_cost = sweep_time(1)
-    two, tasks2, _ = sweep_time(2)
+    one, tasks1, task_cost, busy1 = sweep_time(1)
+    two, tasks2, _, busy2 = sweep_time(2)
     pps1, pps2 = n / one, n / two
-    beyond = (one - n * point) / tasks1
     print(f"bare simulate ({DURATION:g} s white noise, Lyapunov case 4, lumped): {bare * 1e3:.1f} ms")
     print(f"one point in-process (run + passive run + metrics): {point * 1e3:.1f} ms")
-    print(f"1 worker : {pps1:.2f} points/s ({one:.2f} s, {tasks1} tasks)")
-    print(f"2 workers: {pps2:.2f} points/s ({two:.2f} s, {tasks2} tasks)")
+    print(f"1 worker : {pps1:.2f} points/s ({one:.2f} s, {tasks1} tasks, worker on a core {busy1:.0%} of the time)")
+    print(f"2 workers: {pps2:.2f} points/s ({two:.2f} s, {tasks2} tasks, workers on a core {busy2:.0%} of the time)")
     print(f"ratio 2/1 workers: {pps2 / pps1:.2f}x (aim >= {TARGET_RATIO}x)")
     print(
         f"engine round trip per task ({TASKS} no-op tasks, 1 worker): {task_cost * 1e3:.2f} ms = "
         f"{task_cost / bare:.3f} bare simulate calls; per point with batches of {n // tasks1}: "
         f"{task_cost / (n // tasks1) * 1e3:.2f} ms"
     )
-    print(f"1-worker sweep beyond {n} in-process points: {beyond * 1e3:.0f} ms per task (incl. writes, load noise)")
+    print(
+        f"ratio at equal core share (points per second a worker held a core): {(pps2 / busy2) / (pps1 / busy1):.2f}x"
+        " -- what the ratio would be on cores no one else uses"
+    )
     print(f"load: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores")
     return 0
 

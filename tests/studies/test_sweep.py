@@ -207,3 +207,64 @@ def test_cli_sweep_end_to_end(tmp_path: Path) -> None:
     assert list(frame["case"]) == ["seat", "both"]
     rows = [json.loads(line) for line in (tmp_path / "o" / ROWS).read_text().splitlines()]
     assert sorted(r["point"] for r in rows) == [0, 1]
+
+
+def test_ctrl_c_stops_the_cli_and_resume_finishes(tmp_path: Path) -> None:
+    """A real SIGINT to the command's process group (what Ctrl-C sends): exit 130 with the resume hint,
+    no process left behind, the finished rows kept; --resume completes the same rows."""
+    import time
+
+    import yaml
+
+    doc = {
+        **TINY,
+        "base": {**TINY["base"], "duration": 20.0},
+        "axes": {"fluid.beta": [0.5e9 + i * 1e8 for i in range(16)]},
+    }
+    doc["batch"] = 1
+    spec_file = tmp_path / "spec.yaml"
+    spec_file.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "o"
+    exe = str(Path(os.sys.executable).with_name("sava"))
+    cmd = [exe, "sweep", str(spec_file), "--out", str(out), "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not ((out / ROWS).exists() and (out / ROWS).read_text().count("\n") >= 1):
+            assert proc.poll() is None and time.monotonic() < deadline, "the sweep did not start"
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    assert "continue with --resume" in err
+    kept = len(read_rows(out / ROWS))
+    assert 1 <= kept < 16
+    assert _group_gone(proc.pid, timeout=GONE_TIMEOUT_S)  # the local cluster's processes exit with it
+    spec = parse_spec(doc)
+    with open_engine(workers=1) as engine:
+        res = run_sweep(spec, out, engine, resume=True, report=False)
+    assert res.ran == 16 - kept
+    from sava_ros.studies.sweep import rows_frame
+
+    same(res.frame, rows_frame(run_batch(spec.points())))
+
+
+#: An exiting worker may linger as a zombie until init reaps it.
+GONE_TIMEOUT_S = 15.0
+
+
+def _group_gone(pgid: int, timeout: float) -> bool:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.1)
+    return False

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
-#: A sampled (continuous) axis is cut into this many equal-width bins for its main effect and heat map.
+#: A sampled (continuous) axis is cut into this many quantile bins for its main effect and heat map.
 BINS = 5
 #: The handling metric of the Pareto front (against the spec's comfort metric).
 TYRE = "tyre_rms"
@@ -31,7 +31,7 @@ def levels(frame: pd.DataFrame, axis: str) -> pd.Series:
 
     col = frame[axis]
     if col.dtype.kind in "if" and col.nunique() > 2 * BINS:
-        return pd.cut(col, BINS)
+        return pd.qcut(col, BINS, duplicates="drop")  # equal counts: right for log axes and for lhs
     return col
 
 

@@ -23,6 +23,14 @@ R = TypeVar("R")
 
 #: Seconds to wait for an external scheduler before giving up with a clear error.
 CONNECT_TIMEOUT_S = 10.0
+#: Dask settings of the local cluster's workers. The nanny's MALLOC_TRIM_THRESHOLD_=65536 (None unsets it,
+#: leaving glibc's adaptive threshold) hands every freed record array back to the kernel and costs ~18 %
+#: CPU per point here (the runs allocate and free arrays of 0.5 MB and more); the statistical profiler
+#: feeds a dashboard the studies do not open. docs/studies.md gives the same settings for `dask worker`.
+LOCAL_WORKER_CONFIG: dict[str, Any] = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+}
 
 
 def default_workers() -> int:
@@ -71,6 +79,7 @@ def open_engine(
 ) -> Iterator[Engine]:
     """An engine on ``scheduler`` (an address) or on a local cluster of ``workers`` processes (default: one
     per core); the local cluster and its processes are gone when the block ends."""
+    import dask
     from distributed import Client, LocalCluster
 
     if workers is not None and scheduler is not None:
@@ -87,13 +96,14 @@ def open_engine(
                 "and check the address it prints"
             ) from err
     else:
-        cluster = LocalCluster(
-            n_workers=workers or default_workers(),
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",  # a free port: several studies (and users) may share a machine
-            silence_logs=logging.ERROR,
-        )
+        with dask.config.set(LOCAL_WORKER_CONFIG):  # read when the nannies start (and reused on restarts)
+            cluster = LocalCluster(
+                n_workers=workers or default_workers(),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",  # a free port: several studies (and users) may share a machine
+                silence_logs=logging.ERROR,
+            )
         client = Client(cluster)
     try:
         yield Engine(client)

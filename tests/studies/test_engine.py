@@ -54,3 +54,30 @@ def test_tuning_on_the_engine_is_identical(engine2: Engine) -> None:
     assert serial.weights == parallel.weights
     assert serial.provenance["scores"] == parallel.provenance["scores"]
     assert "deferred" in parallel.provenance["method"]
+
+
+def test_worker_settings_for_real_clusters_match_the_local_cluster() -> None:
+    from pathlib import Path
+
+    import yaml
+
+    from sava_ros.studies.engine import LOCAL_WORKER_CONFIG
+
+    doc = yaml.safe_load((Path(__file__).resolve().parents[2] / "config" / "dask" / "sava.yaml").read_text())
+    flat = {
+        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": doc["distributed"]["nanny"]["pre-spawn-environ"][
+            "MALLOC_TRIM_THRESHOLD_"
+        ],
+        "distributed.worker.profile.enabled": doc["distributed"]["worker"]["profile"]["enabled"],
+    }
+    assert flat == LOCAL_WORKER_CONFIG
+
+
+def _malloc_env() -> str | None:
+    import os
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
+def test_local_workers_run_without_the_trim_threshold(engine2: Engine) -> None:
+    assert set(engine2.client.run(_malloc_env).values()) == {None}

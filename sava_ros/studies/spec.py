@@ -282,6 +282,8 @@ def _parse_axis(name: Any, spec: Any, design: str) -> Axis:
         if "num" not in m:
             raise StudyError(f"{where}: a grid axis needs a list of values or a range with num (levels)")
         num = _int(m["num"], f"{where}.num", low=2)
+        if num > MAX_POINTS:
+            raise StudyError(f"{where}.num: {num} levels is more than a sweep can run ({MAX_POINTS} points)")
         levels = np.geomspace(low, high, num) if log else np.linspace(low, high, num)
         values = tuple(dict.fromkeys(_value(name, float(v), where) for v in levels))
         return Axis(name, values=values)

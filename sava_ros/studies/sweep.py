@@ -31,7 +31,7 @@ from sava_ros.analysis.metrics import (
 from sava_ros.analysis.report import prepare_out
 from sava_ros.analysis.reproduction import SEAT_COLUMN, second_half
 from sava_ros.analysis.spectra import PeakRms, percent_reduction
-from sava_ros.control.base import parse_case
+from sava_ros.control.base import Case, parse_case
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError, StudyError
 from sava_ros.models.layout import ModelKind
@@ -120,7 +120,8 @@ def run_point(pt: RunPoint, passive_runs: dict[RunPoint, SimResult] | None = Non
         cache = {} if passive_runs is None else passive_runs
         if key not in cache:
             cache[key] = _simulate(key)
-        run = cache[key] if parse_case(pt.case).number == 1 and key.controller == pt.controller else _simulate(pt)
+        # case 1 holds both valves passive whatever the controller: it is the passive run itself
+        run = cache[key] if parse_case(pt.case) is Case.PASSIVE else _simulate(pt)
         row.update(point_metrics(run, cache[key]))
         row["error"] = ""
     except SavaError as err:

@@ -102,7 +102,9 @@ def open_engine(
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=":0",  # a free port: several studies (and users) may share a machine
-                silence_logs=logging.ERROR,
+                # A worker's heartbeat racing the scheduler's shutdown logs a traceback at ERROR level;
+                # task errors reach the caller as exceptions, so the workers' logs are not needed.
+                silence_logs=logging.CRITICAL,
             )
         client = Client(cluster)
     try:

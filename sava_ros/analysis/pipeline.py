@@ -16,7 +16,7 @@ from sava_ros.analysis.estimation import ESTIMATOR_TABLES, estimator_rows, write
 from sava_ros.analysis.experiments import ExperimentConfig, RunKey, plan, run_experiments
 from sava_ros.analysis.report import prepare_out, write_outputs
 from sava_ros.analysis.reproduction import Reproduction, summarise
-from sava_ros.analysis.sensitivity import VARIANTS, count_runs, run_sensitivity
+from sava_ros.analysis.sensitivity import VARIANTS, MapLike, count_runs, run_sensitivity
 
 
 @dataclass(frozen=True)
@@ -30,10 +30,19 @@ class Outcome:
 
 
 def reproduce(
-    out: Path, config: ExperimentConfig, *, progress: bool = False, sensitivity: bool = True, estimator: bool = True
+    out: Path,
+    config: ExperimentConfig,
+    *,
+    progress: bool = False,
+    sensitivity: bool = True,
+    estimator: bool = True,
+    map_: MapLike = map,
 ) -> Outcome:
     """Run the grid (and the sensitivity variants) and write report.md, results.json and the figures;
-    with ``estimator``, also estimator.md/.json: Tables 2 and 4 with the Kalman filter in the loop."""
+    with ``estimator``, also estimator.md/.json: Tables 2 and 4 with the Kalman filter in the loop.
+
+    ``map_`` runs the sensitivity variants (the CLI passes the study engine's map); any map gives the same
+    results.json, byte for byte."""
     start = time.perf_counter()
     out = prepare_out(out)
     keys = plan(config.controllers)
@@ -47,7 +56,7 @@ def reproduce(
 
     try:
         res = run_experiments(config, keys, on_run=tick)
-        sens = run_sensitivity(config, variants, on_run=tick)
+        sens = run_sensitivity(config, variants, on_run=tick, map_=map_)
     finally:
         bar.close()
     rep = summarise(res, sens)

@@ -10,6 +10,7 @@ this node moves bytes between it and the topics (``JointStateCodec``, no message
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -43,6 +44,9 @@ from sava_ros.sim.loops import PlantLoop
 
 #: Lockstep: how long the plant waits for a period's road sample before it repeats the /clock tick.
 CLOCK_RESEND_S = 0.1
+#: Realtime: commands kept between two ticks (a controller answers once per period; a burst of foreign ones
+#: is still counted instead of overwritten).
+RT_COMMAND_DEPTH = 16
 #: How often the plant looks whether its peers are connected before the run starts [s].
 START_CHECK_S = 0.02
 
@@ -79,9 +83,10 @@ class PlantNode(LoopNode):
         self.road_in = self.add_input(
             ROAD, self._on_road if wake else None, qos=input_qos(ROAD, realtime=rt), wake=wake
         )
-        self.cmd_in = self.add_input(
-            VALVE_CMD, self._on_command if wake else None, qos=input_qos(VALVE_CMD, realtime=rt), wake=wake
-        )
+        # realtime: every command that came in during the period is taken at the tick (each one counted by
+        # the guard, the newest valid one applied), so the queue holds a few periods, not only the newest
+        cmd_qos = dataclasses.replace(input_qos(VALVE_CMD, realtime=rt), depth=RT_COMMAND_DEPTH) if rt else None
+        self.cmd_in = self.add_input(VALVE_CMD, self._on_command if wake else None, qos=cmd_qos, wake=wake)
         self.estop_in = self.add_input(ESTOP, self._on_estop if wake else None, wake=wake)
         self.every(self.cfg.diagnostics_period, self._publish_diagnostics)
         self._created, self._started, self._finished = time.monotonic(), None, None

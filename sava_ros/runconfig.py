@@ -5,8 +5,10 @@ default, unit and range is defined once, here (the physical parameters are in ``
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass, field
+from enum import Enum
 
 from sava_ros.contract import Mode
 from sava_ros.errors import ParameterError
@@ -248,3 +250,38 @@ class DriverRunConfig(NodeRunConfig):
     reopen_period: float = param_field(
         1.0, "s", "after a hardware error, try to reopen the backend this often", gt=0.0, source="-"
     )
+
+
+@dataclass(frozen=True)
+class ParameterRow:
+    """One ROS parameter as the docs and ``--help`` show it."""
+
+    name: str
+    default: object
+    unit: str
+    range: str
+    doc: str
+
+
+def parameter_rows(cls: type, prefix: str = "") -> list[ParameterRow]:
+    """Every (nested, dotted) parameter a node declares from the dataclass ``cls``, with its default."""
+    out: list[ParameterRow] = []
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            value = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            value = f.default_factory()
+        else:
+            value = None
+        if dataclasses.is_dataclass(value):
+            out += parameter_rows(type(value), f"{prefix}{f.name}.")
+            continue
+        m = f.metadata
+        rng = ", ".join(
+            f"{word} {m[key]:g}"
+            for key, word in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+            if m.get(key) is not None
+        )
+        shown = value.value if isinstance(value, Enum) else value
+        out.append(ParameterRow(f"{prefix}{f.name}", shown, str(m.get("unit", "")), rng, str(m.get("doc", ""))))
+    return out

@@ -6,11 +6,8 @@ Run: .venv/bin/python scripts/gen_node_params.py
 
 from __future__ import annotations
 
-import dataclasses
 import sys
-from enum import Enum
 from pathlib import Path
-from typing import Any
 
 from sava_ros.hardware.options import SerialOptions, SimOptions
 from sava_ros.models.params import PlantParams
@@ -20,6 +17,7 @@ from sava_ros.runconfig import (
     PlantRunConfig,
     RecorderRunConfig,
     RoadRunConfig,
+    parameter_rows,
 )
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "node_parameters.md"
@@ -37,31 +35,11 @@ NODES: list[tuple[str, str, list[tuple[type, str]]]] = [
 ]
 
 
-def _default(f: dataclasses.Field[Any]) -> Any:
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:
-        return f.default_factory()
-    return None
-
-
 def rows(cls: type, prefix: str) -> list[str]:
-    out = []
-    for f in dataclasses.fields(cls):
-        value = _default(f)
-        if dataclasses.is_dataclass(value):
-            out += rows(type(value), f"{prefix}{f.name}.")
-            continue
-        m = f.metadata
-        shown = value.value if isinstance(value, Enum) else value
-        rng = ", ".join(
-            f"{word} {m[key]:g}"
-            for key, word in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
-            if m.get(key) is not None
-        )
-        doc = str(m.get("doc", "")).replace("|", "/")
-        out.append(f"| `{prefix}{f.name}` | `{shown!r}` | {m.get('unit', '')} | {rng} | {doc} |")
-    return out
+    return [
+        f"| `{r.name}` | `{r.default!r}` | {r.unit} | {r.range} | {r.doc.replace('|', '/')} |"
+        for r in parameter_rows(cls, prefix)
+    ]
 
 
 def render() -> str:

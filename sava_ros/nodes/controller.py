@@ -45,6 +45,11 @@ MATCH_RETRY_S = 0.01
 
 
 class ControllerNode(LoopNode):
+    """The ``sava-controller`` node (see the module doc)."""
+
+    #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
+    PARAMETERS = ((ControllerRunConfig, ""), (PlantParams, ""))
+
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_controller")
         declare_dataclass_parameters(self, PlantParams)

@@ -52,6 +52,11 @@ START_CHECK_S = 0.02
 
 
 class PlantNode(LoopNode):
+    """The ``sava-plant`` node (see the module doc)."""
+
+    #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
+    PARAMETERS = ((PlantRunConfig, ""), (PlantParams, ""))
+
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_plant")
         declare_dataclass_parameters(self, PlantParams)

@@ -25,6 +25,11 @@ from sava_ros.runconfig import RecorderRunConfig
 
 
 class RecorderNode(LoopNode):
+    """The ``sava-recorder`` node (see the module doc)."""
+
+    #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
+    PARAMETERS = ((RecorderRunConfig, ""),)
+
     drains_on_stop = True
 
     def __init__(self, args: list[str] | None = None) -> None:

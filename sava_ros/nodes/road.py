@@ -23,6 +23,11 @@ MATCH_RETRY_S = 0.01
 
 
 class RoadNode(LoopNode):
+    """The ``sava-road`` node (see the module doc)."""
+
+    #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
+    PARAMETERS = ((RoadRunConfig, ""),)
+
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_road")
         declare_dataclass_parameters(self, RoadRunConfig)

@@ -602,12 +602,44 @@ def run_nodes(factories: Sequence[NodeFactory], args: list[str] | None = None, *
 
 
 def main_for(factory: NodeFactory) -> Callable[[list[str] | None], None]:
-    """A console entry point (``sava-plant = sava_ros.nodes.plant:main``) for one node class."""
+    """A console entry point (``sava-plant = sava_ros.nodes.plant:main``) for one node class; ``-h`` /
+    ``--help`` before ``--ros-args`` prints its parameters and exits 0 without starting ROS."""
 
     def main(args: list[str] | None = None) -> None:
-        sys.exit(run_node(factory, sys.argv if args is None else args))
+        argv = sys.argv if args is None else args
+        own = argv[1 : argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+        if "-h" in own or "--help" in own:
+            print(help_text(factory, os.path.basename(argv[0]) if argv else "node"))
+            sys.exit(0)
+        sys.exit(run_node(factory, argv))
 
     return main
+
+
+def _summary_line(factory: NodeFactory) -> str:
+    """The first line of the node module's docstring (what the node does)."""
+    doc = getattr(sys.modules.get(getattr(factory, "__module__", "")), "__doc__", None) or factory.__doc__ or ""
+    return doc.strip().splitlines()[0] if doc.strip() else ""
+
+
+def help_text(factory: NodeFactory, program: str) -> str:
+    """Usage and every parameter of a node class (its ``PARAMETERS``: the dataclasses it declares from)."""
+    from sava_ros.runconfig import parameter_rows
+
+    lines = [
+        f"usage: {program} [--ros-args [-p NAME:=VALUE ...] [--params-file FILE] [-r FROM:=TO] [__ns:=NS]]",
+        "",
+        _summary_line(factory),
+        "",
+        "parameters (name, default, unit, range: meaning; doubles need a decimal point, e.g. 5.0):",
+    ]
+    for cls, prefix in getattr(factory, "PARAMETERS", ()):
+        for r in parameter_rows(cls, prefix):
+            unit = f" [{r.unit}]" if r.unit and r.unit != "-" else ""
+            rng = f" ({r.range})" if r.range else ""
+            lines.append(f"  {r.name} = {r.default!r}{unit}{rng}: {r.doc}")
+    lines += ["", "docs/node_parameters.md lists them all; docs/ros_runtime.md describes the runtime."]
+    return "\n".join(lines)
 
 
 # ------------------------------------------------------------------------------------ teardown

@@ -27,6 +27,11 @@ from sava_ros.runconfig import DriverRunConfig
 
 
 class ValveDriverNode(LoopNode):
+    """The ``sava-valve-driver`` node (see the module doc)."""
+
+    #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
+    PARAMETERS = ((DriverRunConfig, ""), (SerialOptions, "serial."), (SimOptions, "sim."), (PlantParams, ""))
+
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_valve_driver")
         declare_dataclass_parameters(self, PlantParams)

@@ -6,6 +6,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import pytest
@@ -254,3 +255,18 @@ def test_a_failed_release_exits_2_with_one_line() -> None:
     assert proc.returncode == 2 and "Traceback" not in proc.stdout + proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "[slow_release]: error: no room" in lines[0] and "sava bag repair" in lines[0], lines
+
+
+@pytest.mark.parametrize("module", ["plant", "controller", "road", "recorder", "valve_driver"])
+def test_every_node_command_answers_help_without_starting_ros(module: str) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", f"sava_ros.nodes.{module}", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=PROCESS_TIMEOUT_S,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("usage: ") and "--ros-args" in proc.stdout.splitlines()[0]
+    assert "summary_path = ''" in proc.stdout and "rt.priority = 0" in proc.stdout  # the parameters, with defaults
+    assert "[INFO]" not in proc.stdout + proc.stderr  # no node was started

@@ -41,10 +41,13 @@ from sava_ros.errors import GraphError, ParameterError
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import clock_msg, from_msg, qos_profile
 from sava_ros.nodes.runtime import message_class
+from sava_ros.realtime.clock import sleep_until_ns
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RoadRunConfig
 
 #: Longest wait at the end of a playback for the subscribers to acknowledge the last messages [s].
 ACK_TIMEOUT_S = 5.0
+#: Longest single sleep of the player [s]: a Ctrl-C is handled between two sleeps.
+SLEEP_SLICE_S = 0.05
 #: Depth used when a recorded profile gives none (discovery reports history 'unknown', depth 0).
 DEFAULT_DEPTH = 10
 
@@ -234,7 +237,10 @@ class Player:
             elif due <= now:
                 return tick
             else:
-                time.sleep(min(due, tick_at) - now)  # a signal interrupts it: Ctrl-C stays immediate
+                # to the absolute deadline (perf_counter is CLOCK_MONOTONIC on Linux), in slices of at most
+                # SLEEP_SLICE_S so that Ctrl-C, whose handler runs between two slices, stays prompt
+                wake = min(due, tick_at, now + SLEEP_SLICE_S)
+                sleep_until_ns(round(wake * NS_PER_S))
 
 
 @contextlib.contextmanager

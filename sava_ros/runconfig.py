@@ -6,7 +6,9 @@ default, unit and range is defined once, here (the physical parameters are in ``
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -285,3 +287,49 @@ def parameter_rows(cls: type, prefix: str = "") -> list[ParameterRow]:
         shown = value.value if isinstance(value, Enum) else value
         out.append(ParameterRow(f"{prefix}{f.name}", shown, str(m.get("unit", "")), rng, str(m.get("doc", ""))))
     return out
+
+
+def node_parameter_classes() -> dict[str, tuple[tuple[type, str], ...]]:
+    """Per node name, the dataclasses (and name prefix) its ROS parameters are generated from."""
+    from sava_ros.hardware.options import SerialOptions, SimOptions
+    from sava_ros.models.params import PlantParams
+
+    return {
+        "sava_plant": ((PlantRunConfig, ""), (PlantParams, "")),
+        "sava_controller": ((ControllerRunConfig, ""), (PlantParams, "")),
+        "sava_road": ((RoadRunConfig, ""),),
+        "sava_recorder": ((RecorderRunConfig, ""),),
+        "sava_valve_driver": (
+            (DriverRunConfig, ""),
+            (SerialOptions, "serial."),
+            (SimOptions, "sim."),
+            (PlantParams, ""),
+        ),
+    }
+
+
+#: Parameters rclpy itself declares on every node.
+ROS_OWN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+def known_parameter_names() -> frozenset[str]:
+    """Every parameter name some sava node declares: a params file's ``/**`` section is shared by all nodes,
+    so a name is a typo only when no node knows it."""
+    return ROS_OWN_PARAMETERS | {
+        r.name
+        for parts in node_parameter_classes().values()
+        for cls, prefix in parts
+        for r in parameter_rows(cls, prefix)
+    }
+
+
+def unknown_parameter(names: Iterable[str], *, declared: Iterable[str] = ()) -> ParameterError | None:
+    """A ParameterError for the first name that neither this node (``declared``) nor any sava node
+    declares, naming the nearest valid one."""
+    known = known_parameter_names() | set(declared)
+    for name in sorted(names):
+        if name not in known:
+            close = difflib.get_close_matches(name, sorted(known), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else "; docs/node_parameters.md lists them all"
+            return ParameterError(name, f"is not a parameter of any sava node{hint}")
+    return None

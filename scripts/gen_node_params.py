@@ -9,29 +9,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from sava_ros.hardware.options import SerialOptions, SimOptions
-from sava_ros.models.params import PlantParams
 from sava_ros.runconfig import (
-    ControllerRunConfig,
-    DriverRunConfig,
-    PlantRunConfig,
-    RecorderRunConfig,
-    RoadRunConfig,
+    node_parameter_classes,
     parameter_rows,
 )
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "node_parameters.md"
 
+#: (command, node name, its parameter dataclasses), as the nodes declare them.
 NODES: list[tuple[str, str, list[tuple[type, str]]]] = [
-    ("sava-plant", "sava_plant", [(PlantRunConfig, ""), (PlantParams, "")]),
-    ("sava-controller", "sava_controller", [(ControllerRunConfig, ""), (PlantParams, "")]),
-    ("sava-road", "sava_road", [(RoadRunConfig, "")]),
-    ("sava-recorder", "sava_recorder", [(RecorderRunConfig, "")]),
-    (
-        "sava-valve-driver",
-        "sava_valve_driver",
-        [(DriverRunConfig, ""), (SerialOptions, "serial."), (SimOptions, "sim."), (PlantParams, "")],
-    ),
+    ("sava-" + node.removeprefix("sava_").replace("_", "-"), node, list(parts))
+    for node, parts in node_parameter_classes().items()
 ]
 
 

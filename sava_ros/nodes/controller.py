@@ -37,7 +37,7 @@ from sava_ros.nodes.messages import diagnostics
 from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.plant.step import initial_state
-from sava_ros.runconfig import ControllerRunConfig
+from sava_ros.runconfig import ControllerRunConfig, node_parameter_classes
 from sava_ros.sim.loops import ControllerLoop
 
 #: While the first command waits for its subscribers: how often to look again [s].
@@ -48,7 +48,7 @@ class ControllerNode(LoopNode):
     """The ``sava-controller`` node (see the module doc)."""
 
     #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
-    PARAMETERS = ((ControllerRunConfig, ""), (PlantParams, ""))
+    PARAMETERS = node_parameter_classes()["sava_controller"]
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_controller")

@@ -39,7 +39,7 @@ from sava_ros.nodes.messages import diagnostics
 from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.plant.step import Plant
-from sava_ros.runconfig import PlantRunConfig
+from sava_ros.runconfig import PlantRunConfig, node_parameter_classes
 from sava_ros.sim.loops import PlantLoop
 
 #: Lockstep: how long the plant waits for a period's road sample before it repeats the /clock tick.
@@ -55,7 +55,7 @@ class PlantNode(LoopNode):
     """The ``sava-plant`` node (see the module doc)."""
 
     #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
-    PARAMETERS = ((PlantRunConfig, ""), (PlantParams, ""))
+    PARAMETERS = node_parameter_classes()["sava_plant"]
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_plant")

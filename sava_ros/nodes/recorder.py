@@ -21,14 +21,14 @@ from sava_ros.bag.errors import BagSchemaError, BagWriteError
 from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec
 from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for, message_class
-from sava_ros.runconfig import RecorderRunConfig
+from sava_ros.runconfig import RecorderRunConfig, node_parameter_classes
 
 
 class RecorderNode(LoopNode):
     """The ``sava-recorder`` node (see the module doc)."""
 
     #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
-    PARAMETERS = ((RecorderRunConfig, ""),)
+    PARAMETERS = node_parameter_classes()["sava_recorder"]
 
     drains_on_stop = True
 

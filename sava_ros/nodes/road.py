@@ -16,7 +16,7 @@ from sava_ros.contract import CLOCK, ROAD, ROAD_ENTRY, ROAD_LOOKAHEAD, Mode, ns_
 from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.road import make_road
-from sava_ros.runconfig import RoadRunConfig
+from sava_ros.runconfig import RoadRunConfig, node_parameter_classes
 
 #: While the first samples wait for their subscribers (the recorder): how often to look again [s].
 MATCH_RETRY_S = 0.01
@@ -26,7 +26,7 @@ class RoadNode(LoopNode):
     """The ``sava-road`` node (see the module doc)."""
 
     #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
-    PARAMETERS = ((RoadRunConfig, ""),)
+    PARAMETERS = node_parameter_classes()["sava_road"]
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_road")

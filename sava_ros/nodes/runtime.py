@@ -67,6 +67,7 @@ from sava_ros.nodes.messages import qos_profile
 from sava_ros.nodes.params import error_line
 from sava_ros.realtime.clock import Schedule, monotonic_ns, sleep_until_ns
 from sava_ros.realtime.hygiene import HygieneReport, apply_hygiene, collect_garbage
+from sava_ros.runconfig import unknown_parameter
 
 #: Exit code of a node stopped by a SavaError (the same code the ``sava`` CLI uses).
 EXIT_SAVA_ERROR = 2
@@ -569,6 +570,9 @@ def run_nodes(factories: Sequence[NodeFactory], args: list[str] | None = None, *
                 raise TypeError(f"{type(node).__name__} is not a LoopNode: every sava node runs on the runtime")
             nodes.append(node)
             runtime.add(node)
+            # a typo (-p vehicle.ms:=300.0) would otherwise run silently on the default
+            if (unknown := unknown_parameter(node._parameter_overrides, declared=node._parameters)) is not None:
+                raise unknown
         if watcher.received:  # a signal during set-up
             runtime.request_stop(watcher.received[0])
         runtime.run()

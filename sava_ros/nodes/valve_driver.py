@@ -23,14 +23,14 @@ from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics
 from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
-from sava_ros.runconfig import DriverRunConfig
+from sava_ros.runconfig import DriverRunConfig, node_parameter_classes
 
 
 class ValveDriverNode(LoopNode):
     """The ``sava-valve-driver`` node (see the module doc)."""
 
     #: The dataclasses its ROS parameters are generated from (``--help`` lists them).
-    PARAMETERS = ((DriverRunConfig, ""), (SerialOptions, "serial."), (SimOptions, "sim."), (PlantParams, ""))
+    PARAMETERS = node_parameter_classes()["sava_valve_driver"]
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_valve_driver")

@@ -270,3 +270,12 @@ def test_every_node_command_answers_help_without_starting_ros(module: str) -> No
     assert proc.stdout.startswith("usage: ") and "--ros-args" in proc.stdout.splitlines()[0]
     assert "summary_path = ''" in proc.stdout and "rt.priority = 0" in proc.stdout  # the parameters, with defaults
     assert "[INFO]" not in proc.stdout + proc.stderr  # no node was started
+
+
+def test_a_mistyped_parameter_name_is_refused_with_the_nearest_valid_one() -> None:
+    proc = run_helper("params", params={"vehicle.ms": 300.0})  # the helper declares vehicle.m_s
+    assert proc.returncode == 2 and "Traceback" not in proc.stdout + proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "bad parameter vehicle.ms" in lines[0] and "did you mean 'vehicle.m_s'" in lines[0]
+    ok = run_helper("params", params={"vehicle.m_s": 300.0, "duration": 5.0})  # another sava node's name is fine
+    assert ok.returncode == 0, ok.stderr

@@ -45,6 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="plant watchdog [s] (default %(default)s)",
     )
     p.add_argument("--quiet", action="store_true", help="do not echo the nodes' logs")
+    p.add_argument(
+        "--allow-degraded",
+        action="store_true",
+        help=f"exit 0 even when control did not happen (fewer than {100 * CONTROLLED_FRACTION:g} %% of "
+        "the steps under an accepted command, or steps on a stale road); default: exit 3",
+    )
     p.set_defaults(func=run)
 
 
@@ -113,4 +119,31 @@ def run(args: argparse.Namespace) -> int:
         from sava_ros.bag import format_info, info
 
         print(format_info(info(args.bag)))
+    problem = degraded(result)
+    if problem:
+        print(
+            f"ERROR: {problem}: this run's results do not describe the controlled system "
+            "(pass --allow-degraded to accept it)",
+            file=sys.stderr,
+        )
+        return 0 if args.allow_degraded else EXIT_DEGRADED
     return 0
+
+
+#: A run in which fewer than this share of the steps had an accepted command did not test the controller.
+CONTROLLED_FRACTION = 0.9
+#: Exit code of a run that completed but whose control did not happen (``--allow-degraded`` turns it to 0).
+EXIT_DEGRADED = 3
+
+
+def degraded(run: GraphRun) -> str:
+    """Why the run's control did not happen (empty when it did)."""
+    s = run.plant
+    if s.steps and s.commands_accepted < CONTROLLED_FRACTION * s.steps:
+        return (
+            f"only {s.commands_accepted} of {s.steps} steps had an accepted valve command "
+            f"({s.watchdog_timeouts} watchdog timeouts)"
+        )
+    if s.road_stale_steps:
+        return f"{s.road_stale_steps} steps ran on a stale road sample"
+    return ""

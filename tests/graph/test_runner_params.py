@@ -132,3 +132,11 @@ def test_unrecorded_counts_what_the_bag_lacks() -> None:
         report={"recorded": {"/sava/state": 1998}},
     )
     assert dataclasses.replace(run, nodes={**run.nodes, "recorder": rec}).unrecorded() == {"/sava/state": 2}
+
+
+def test_a_run_without_control_is_degraded_and_says_why() -> None:
+    from sava_ros.cli.graph import degraded
+
+    assert degraded(run_of()) == ""  # 1990 of 2000 commands: controlled
+    assert degraded(run_of(commands_accepted=8)).startswith("only 8 of 2000 steps had an accepted valve command")
+    assert "stale road" in degraded(run_of(road_stale_steps=5))

@@ -12,6 +12,9 @@ Message layouts (all ``sensor_msgs/msg/JointState``, so any Jazzy install can ta
   per actuator ``sava_seat``/``sava_suspension`` (position = stroke [m], velocity = relative
   velocity [m/s], effort = differential pressure dP [Pa]) and per valve ``valve_seat``/``valve_suspension``
   (position = actual orifice area [m^2]). Stamp = the plant's time of the state.
+- ``/sava/state_estimate``: the layout of ``/sava/state``, every entry finite (the estimator's output on a
+  rig, whose own ``/sava/state`` has NaN where it cannot measure); the controller reads it with
+  ``state_topic:=/sava/state_estimate``.
 - ``/sava/valve_cmd``: entries ``valve_seat``, ``valve_suspension``, position = commanded area [m^2];
   stamp = the stamp of the state it answers, so latency is readable from a log alone.
 
@@ -104,6 +107,14 @@ VALVE_CMD = Topic(
     "position m^2",
     "commanded orifice area of each valve, stamped with the answered state's stamp",
 )
+STATE_ESTIMATE = Topic(
+    "/sava/state_estimate",
+    JOINT_STATE,
+    CONTROL_QOS,
+    "once per rig sample while the estimate is healthy (none while it is not)",
+    "as /sava/state",
+    "full state completed by sava-estimator from the rig's /sava/state; stamp = the sample's stamp",
+)
 CLOCK = Topic(
     "/clock",
     "rosgraph_msgs/msg/Clock",
@@ -137,7 +148,7 @@ def input_qos(topic: Topic, *, realtime: bool) -> QosSpec:
     return dataclasses.replace(topic.qos, history="keep_last", depth=1) if realtime else topic.qos
 
 
-ALL_TOPICS: tuple[Topic, ...] = (ROAD, STATE, VALVE_CMD, CLOCK, DIAGNOSTICS, ESTOP)
+ALL_TOPICS: tuple[Topic, ...] = (ROAD, STATE, STATE_ESTIMATE, VALVE_CMD, CLOCK, DIAGNOSTICS, ESTOP)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}
 
 ROAD_ENTRY = "road"

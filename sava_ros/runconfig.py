@@ -8,9 +8,13 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-from sava_ros.contract import Mode
+from sava_ros.contract import CHANNELS, STATE, STATE_ESTIMATE, Mode
 from sava_ros.errors import ParameterError
+from sava_ros.estimation.kalman import EstimatorParams
 from sava_ros.models.params import Validated, param_field
+
+#: The contract topics with the full-state layout a controller can take its state from.
+STATE_TOPICS: tuple[str, ...] = (STATE.name, STATE_ESTIMATE.name)
 
 _MODE_META = {
     "unit": "-",
@@ -146,10 +150,22 @@ class ControllerRunConfig(NodeRunConfig):
         ge=0,
         source="-",
     )
+    state_topic: str = field(
+        default=STATE.name,
+        metadata={
+            "unit": "-",
+            "doc": "the contract topic the state comes from: /sava/state (plant, full state) or "
+            "/sava/state_estimate (sava-estimator on a rig)",
+            "source": "-",
+            "choices": list(STATE_TOPICS),
+        },
+    )
 
     def _check(self) -> None:
         if self.trigger not in ("state", "timer"):
             raise ParameterError("trigger", f"must be 'state' or 'timer', got {self.trigger!r}")
+        if self.state_topic not in STATE_TOPICS:
+            raise ParameterError("state_topic", f"must be one of {', '.join(STATE_TOPICS)}, got {self.state_topic!r}")
 
 
 @dataclass(frozen=True)
@@ -248,3 +264,34 @@ class DriverRunConfig(NodeRunConfig):
     reopen_period: float = param_field(
         1.0, "s", "after a hardware error, try to reopen the backend this often", gt=0.0, source="-"
     )
+
+
+@dataclass(frozen=True)
+class EstimatorRunConfig(NodeRunConfig):
+    """``sava-estimator``: which channels the rig has, how commands are held, and the filter's tuning."""
+
+    mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
+    channels: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "unit": "-",
+            "doc": "the channels the rig has (empty: every measured channel); the others are ignored "
+            f"even when present, and a NaN on one of these counts as missing. Valid: {', '.join(CHANNELS)}",
+            "source": "-",
+        },
+    )
+    command_timeout: float = param_field(
+        0.005,
+        "s",
+        "a valve command older than this (sample stamp - command stamp) no longer holds: the filter "
+        "propagates with the fail-safe opening, as the driver's watchdog does (set it as the driver's)",
+        gt=0.0,
+        source="-",
+    )
+    estimator: EstimatorParams = field(default_factory=EstimatorParams)
+
+    def _check(self) -> None:
+        unknown = [c for c in self.channels if c not in CHANNELS or c.startswith("area_")]
+        if unknown:
+            measured = [c for c in CHANNELS if not c.startswith("area_")]
+            raise ParameterError("channels", f"unknown channel {unknown[0]!r}; valid: {', '.join(measured)}")

@@ -1,5 +1,8 @@
 """``sava-controller``: takes /sava/state, runs the chosen controller, publishes /sava/valve_cmd.
 
+``state_topic:=/sava/state_estimate`` takes the state from ``sava-estimator`` instead (on a rig, whose own
+/sava/state lacks what no sensor measures).
+
 Lockstep: one command per state message (one per control period of sim time), stamped with the state's
 stamp. Realtime: by default each state is answered at once (the plant's tick sets the rate); with
 ``trigger:=timer`` a tick at the control rate commands from the newest state. A state older than
@@ -18,7 +21,7 @@ import numpy as np
 from sava_ros.bag.cdr import JointStateCodec, decode_joint_state
 from sava_ros.contract import (
     DIAGNOSTICS,
-    STATE,
+    TOPICS_BY_NAME,
     VALVE_CMD,
     VALVE_ENTRIES,
     JointArrays,
@@ -72,13 +75,16 @@ class ControllerNode(LoopNode):
         self._matched = False  # the first command went out: no more waiting for subscribers
         self.pub = self.add_publisher(VALVE_CMD)
         self.diag_pub = self.add_publisher(DIAGNOSTICS)
-        self.add_input(STATE, self._on_state, qos=input_qos(STATE, realtime=not self.lockstep))
+        state_topic = TOPICS_BY_NAME[self.cfg.state_topic]  # checked by ControllerRunConfig: STATE_TOPICS
+        self.add_input(state_topic, self._on_state, qos=input_qos(state_topic, realtime=not self.lockstep))
         self.on_state = self.lockstep or self.cfg.trigger == "state"
         if not self.on_state:
             self.start_tick(params.integration.control_rate_hz, self._on_tick)
         self.every(self.cfg.diagnostics_period, self._publish_diagnostics)
         self.every(MATCH_RETRY_S, self._flush)
-        self.get_logger().info(f"{controller.name} controller, case {self.cfg.case}, {self.cfg.mode.value}")
+        self.get_logger().info(
+            f"{controller.name} controller, case {self.cfg.case}, {self.cfg.mode.value}, state from {state_topic.name}"
+        )
 
     def _now_s(self) -> float:
         return s_from_ns(time.time_ns())

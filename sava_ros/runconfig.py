@@ -264,6 +264,22 @@ class DriverRunConfig(NodeRunConfig):
     reopen_period: float = param_field(
         1.0, "s", "after a hardware error, try to reopen the backend this often", gt=0.0, source="-"
     )
+    min_state_subscribers: int = param_field(
+        0,
+        "-",
+        "wait for this many /sava/state subscribers (estimator, recorder) before the first valve write, so "
+        "a recording misses nothing (0: start at once, as on a rig that must not wait)",
+        ge=0,
+        source="-",
+    )
+    duration: float = param_field(
+        0.0,
+        "s",
+        "sim backend only: end the run (the node finishes, as the plant does) when the simulated rig "
+        "has run this long (0: run until stopped; a real rig always runs until stopped)",
+        ge=0.0,
+        source="-",
+    )
 
 
 @dataclass(frozen=True)
@@ -288,9 +304,22 @@ class EstimatorRunConfig(NodeRunConfig):
         gt=0.0,
         source="-",
     )
+    sample_clock: str = field(
+        default="count",
+        metadata={
+            "unit": "-",
+            "doc": "the filter's time: 'count' (every /sava/state is the next control period, as "
+            "sava-valve-driver publishes one per sample; host receive stamps jitter by a period) or "
+            "'stamp' (the message stamps are sample times: a gap of n periods is predicted through)",
+            "source": "-",
+            "choices": ["count", "stamp"],
+        },
+    )
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
 
     def _check(self) -> None:
+        if self.sample_clock not in ("count", "stamp"):
+            raise ParameterError("sample_clock", f"must be 'count' or 'stamp', got {self.sample_clock!r}")
         unknown = [c for c in self.channels if c not in CHANNELS or c.startswith("area_")]
         if unknown:
             measured = [c for c in CHANNELS if not c.startswith("area_")]

@@ -1,4 +1,5 @@
-"""``sava graph``: run the ROS 2 node graph (road, controller, plant, recorder) and summarise the run."""
+"""``sava graph``: run the ROS 2 node graph (road, controller, plant, recorder) and summarise the run;
+``--rig sim`` puts the valve driver on the simulated rig and the estimator in the plant's place."""
 
 from __future__ import annotations
 
@@ -10,9 +11,17 @@ from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
-from sava_ros.graph.runner import GraphConfig, GraphRun, run_graph, with_rt_preset
+from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, run_graph, with_rt_preset
+from sava_ros.hardware.options import SimOptions
 from sava_ros.road import make_road
-from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
+from sava_ros.runconfig import (
+    ControllerRunConfig,
+    DriverRunConfig,
+    EstimatorRunConfig,
+    PlantRunConfig,
+    RecorderRunConfig,
+    RoadRunConfig,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,8 +35,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--mode",
         choices=[m.value for m in Mode],
-        default="lockstep",
-        help="lockstep: sim time, deterministic, as fast as the graph allows; realtime: wall clock",
+        default=None,
+        help="lockstep: sim time, deterministic, as fast as the graph allows; realtime: wall clock "
+        "(default lockstep; with --rig, realtime, the only mode it runs in)",
+    )
+    p.add_argument(
+        "--rig",
+        choices=["sim"],
+        default=None,
+        help="sim: the valve driver on the simulated rig (sensor model 'rig': what a rig measures) "
+        "instead of the plant, with sava-estimator completing its state for the controller "
+        "(docs/estimation.md section 8)",
     )
     p.add_argument("--bag", type=Path, default=None, help="record every topic into this bag directory")
     p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
@@ -55,7 +73,23 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
     recorder = None
     if args.bag is not None:  # the runner records the run's description with it
         recorder = RecorderRunConfig(path=str(args.bag.resolve()), compression=args.compression)
-    mode = Mode(args.mode)
+    rig = getattr(args, "rig", None)
+    mode = Mode(args.mode or (Mode.REALTIME.value if rig else Mode.LOCKSTEP.value))
+    rig_cfg = None
+    if rig == "sim":
+        sim = SimOptions(
+            road=args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed, sensor_model="rig"
+        )
+        rig_cfg = RigConfig(
+            driver=DriverRunConfig(
+                backend="sim",
+                rate_hz=params.integration.control_rate_hz,
+                command_timeout=args.command_timeout,
+                duration=args.duration,
+            ),
+            sim=sim,
+            estimator=EstimatorRunConfig(mode=mode, command_timeout=args.command_timeout),
+        )
     cfg = GraphConfig(
         params=params,
         plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=args.command_timeout),
@@ -69,11 +103,31 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
             rate_hz=params.integration.control_rate_hz,
         ),
         recorder=recorder,
+        rig=rig_cfg,
     )
     return with_rt_preset(cfg) if args.rt else cfg
 
 
+def format_rig_summary(run: GraphRun) -> str:
+    """The summary of a ``--rig`` run: the driver's, estimator's and controller's own counts."""
+    d, e, c = (run.nodes[k].report for k in ("valve_driver", "estimator", "controller"))
+    lines = [
+        f"rig run: {d.get('writes')} valve writes, {d.get('samples')} samples; estimator: {e.get('updates')} "
+        f"updates, {e.get('published')} estimates published, {e.get('withheld')} withheld, gated "
+        f"{e.get('gated_samples')}, missing {e.get('missing_samples')}, healthy {e.get('healthy')}; controller: "
+        f"{c.get('commands')} commands, {c.get('stale_skips')} stale skips; DDS domain {run.domain_id}",
+        f"estimator: {e.get('reason')}",
+    ]
+    cpu = run.cpu_per_period_us()
+    lines.append("CPU per period [us]: " + ", ".join(f"{k} {v:g}" for k, v in cpu.items()))
+    if lost := run.unrecorded():
+        lines.append("messages sent but not in the bag: " + ", ".join(f"{t} {n}" for t, n in lost.items()))
+    return "\n".join(lines)
+
+
 def format_summary(run: GraphRun) -> str:
+    if run.plant is None:
+        return format_rig_summary(run)
     s = run.plant
     lines = [
         f"{s.mode.value} run: {s.steps} steps ({s.sim_time_s} s simulated) in {s.wall_s} s wall, "

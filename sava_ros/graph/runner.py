@@ -7,6 +7,11 @@ closes its bag) and returns a :class:`GraphRun`: every node writes its run summa
 ``summary_path`` the params file gives it, and the runner reads those files (data, not log lines).
 Whenever a bag is recorded, the run's description (:class:`~sava_ros.contract.RunInfo`) goes with it.
 ``single_process`` runs the same nodes on one runtime in one process (:mod:`sava_ros.nodes.graph`).
+
+With a :class:`RigConfig` (``sava graph --rig sim``) the plant is not started: ``sava-valve-driver`` on the
+``sim`` backend with its sensor model stands in for the rig, ``sava-estimator`` completes its state and the
+controller reads ``/sava/state_estimate``; the driver ends the run after ``duration`` of simulated rig time.
+That graph runs realtime only (the driver ticks on the wall clock; it has no lockstep protocol).
 """
 
 from __future__ import annotations
@@ -24,13 +29,16 @@ from typing import Any
 
 import yaml
 
-from sava_ros.contract import Mode, RunInfo
+from sava_ros.contract import STATE_ESTIMATE, Mode, RunInfo
 from sava_ros.errors import GraphError
 from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
+from sava_ros.hardware.options import SimOptions
 from sava_ros.models.params import PlantParams, to_dict
 from sava_ros.runconfig import (
     ControllerRunConfig,
+    DriverRunConfig,
+    EstimatorRunConfig,
     PlantRunConfig,
     RealtimeOptions,
     RecorderRunConfig,
@@ -39,12 +47,28 @@ from sava_ros.runconfig import (
 from sava_ros.sim.loops import PlantSummary
 
 #: Node names as the nodes name themselves (the params-file sections).
-NODE_NAMES = {"plant": "sava_plant", "controller": "sava_controller", "road": "sava_road", "recorder": "sava_recorder"}
+NODE_NAMES = {
+    "plant": "sava_plant",
+    "controller": "sava_controller",
+    "road": "sava_road",
+    "recorder": "sava_recorder",
+    "valve_driver": "sava_valve_driver",
+    "estimator": "sava_estimator",
+}
 MODULES = {k: f"sava_ros.nodes.{k}" for k in NODE_NAMES}
 #: Lockstep: wall time allowed per simulated second on top of the start-up allowance (a slow machine
 #: runs lockstep at a few hundred steps per second).
 LOCKSTEP_WALL_PER_SIM_S = 30.0
 START_ALLOWANCE_S = 60.0
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """``--rig sim``: the valve driver on the simulated rig (its sensor model) and the estimator."""
+
+    driver: DriverRunConfig
+    sim: SimOptions
+    estimator: EstimatorRunConfig
 
 
 @dataclass(frozen=True)
@@ -56,6 +80,14 @@ class GraphConfig:
     controller: ControllerRunConfig
     road: RoadRunConfig
     recorder: RecorderRunConfig | None = None  # None: no bag
+    rig: RigConfig | None = None  # None: the plant node; else driver (sim backend) + estimator, no plant
+
+    def __post_init__(self) -> None:
+        if self.rig is not None and self.mode is not Mode.REALTIME:
+            raise GraphError(
+                "--rig sim runs realtime only: the valve driver ticks on the wall clock and has no "
+                "lockstep protocol; use --mode realtime (docs/estimation.md section 8)"
+            )
 
     @property
     def mode(self) -> Mode:
@@ -110,14 +142,21 @@ class NodeSummary:
 class GraphRun:
     """What a graph run did: the plant's figures, every node's summary, the DDS domain it ran in."""
 
-    plant: PlantSummary
+    plant: PlantSummary | None  # None: a --rig run (no plant node; the driver's summary is in nodes)
     nodes: dict[str, NodeSummary]
     domain_id: int
     bag: str | None = None
 
+    @property
+    def periods(self) -> int:
+        """Control periods run: the plant's steps, or on a rig the driver's valve writes."""
+        if self.plant is not None:
+            return self.plant.steps
+        return int(self.nodes["valve_driver"].report.get("writes", 0)) if "valve_driver" in self.nodes else 0
+
     def cpu_per_period_us(self) -> dict[str, float]:
         """Each node's process CPU time per control period [us] (at 1 kHz on 2 cores the budget is 2000 us)."""
-        steps = max(1, self.plant.steps)
+        steps = max(1, self.periods)
         return {name: round(1e6 * n.cpu_s / steps, 1) for name, n in self.nodes.items()}
 
     def unrecorded(self) -> dict[str, int]:
@@ -187,6 +226,19 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
         controller = dataclasses.replace(controller, min_subscribers=max(controller.min_subscribers, 2))
         road = dataclasses.replace(road, min_subscribers=max(road.min_subscribers, 2))
     sections: dict[str, Any] = {"plant": plant, "controller": controller, "road": road}
+    if cfg.rig is not None:
+        del sections["plant"]
+        # the controller answers the driver (and the recorder): the estimate stands between them
+        sections["controller"] = dataclasses.replace(
+            controller, state_topic=STATE_ESTIMATE.name, min_subscribers=controller.min_subscribers
+        )
+        del sections["road"]  # the simulated rig carries its own road (SimOptions.road): see node_order
+        sections["estimator"] = cfg.rig.estimator
+        # the estimator and the recorder hear the rig's first sample
+        subs = 2 if cfg.recorder is not None else 1
+        sections["valve_driver"] = dataclasses.replace(
+            cfg.rig.driver, min_state_subscribers=max(cfg.rig.driver.min_state_subscribers, subs)
+        )
     if cfg.recorder is not None:
         recorder = cfg.recorder
         if not recorder.run_info:  # every bag the runner records carries its run's description
@@ -196,6 +248,8 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
         if summary_dir is not None:
             run = dataclasses.replace(run, summary_path=str(summary_dir / f"{key}.json"))
         doc[f"/{NODE_NAMES[key]}"] = {"ros__parameters": _flat(run)}
+    if cfg.rig is not None:  # the driver declares the sim backend's options under "sim."
+        doc[f"/{NODE_NAMES['valve_driver']}"]["ros__parameters"]["sim"] = _flat(cfg.rig.sim)
     return doc
 
 
@@ -226,8 +280,18 @@ def read_summaries(summary_dir: Path, names: list[str]) -> dict[str, NodeSummary
 
 
 def node_order(cfg: GraphConfig) -> list[str]:
-    """Start order: the recorder first (so it misses nothing), the plant last."""
-    return (["recorder"] if cfg.recorder is not None else []) + ["road", "controller", "plant"]
+    """Start order: the recorder first (so it misses nothing), the plant (or the rig's driver) last."""
+    first = ["recorder"] if cfg.recorder is not None else []
+    if cfg.rig is not None:
+        # no road node: the sim backend steps its own road with the rig, and a road node on the wall clock
+        # would record a second road, out of step with it, for a CPU the 1 kHz loop needs
+        return [*first, "controller", "estimator", "valve_driver"]
+    return [*first, "road", "controller", "plant"]
+
+
+def _ender(cfg: GraphConfig) -> str:
+    """The node whose end is the end of the run."""
+    return "valve_driver" if cfg.rig is not None else "plant"
 
 
 def run_graph(
@@ -240,7 +304,10 @@ def run_graph(
     """Run the graph to completion. Raises GraphError when a node dies or ends without its summary."""
     if cfg.recorder is not None and Path(cfg.recorder.path).exists() and any(Path(cfg.recorder.path).iterdir()):
         raise GraphError(f"bag directory {cfg.recorder.path} exists and is not empty; choose a new --bag name")
-    timeout = START_ALLOWANCE_S + (LOCKSTEP_WALL_PER_SIM_S if cfg.mode is Mode.LOCKSTEP else 1.5) * cfg.plant.duration
+    if cfg.rig is not None and single_process:
+        raise GraphError("--rig sim runs as separate processes only; drop --single-process")
+    duration = cfg.rig.driver.duration if cfg.rig is not None else cfg.plant.duration
+    timeout = START_ALLOWANCE_S + (LOCKSTEP_WALL_PER_SIM_S if cfg.mode is Mode.LOCKSTEP else 1.5) * duration
     with tempfile.TemporaryDirectory(prefix="sava_graph_") as tmp, allocate_domain() as lease:
         summary_dir = Path(tmp)
         params_file = write_params_file(cfg, summary_dir / "params.yaml", summary_dir)
@@ -250,7 +317,7 @@ def run_graph(
             specs = [NodeSpec("graph", argv, finishes=True)]
         else:
             specs = [
-                NodeSpec(k, node_argv(MODULES[k], params_files=[params_file]), finishes=(k == "plant"))
+                NodeSpec(k, node_argv(MODULES[k], params_files=[params_file]), finishes=(k == _ender(cfg)))
                 for k in node_order(cfg)
             ]
         with Launcher(specs, env=child_env, sink=sink) as graph:
@@ -263,7 +330,7 @@ def run_graph(
                 + "\n".join(_ending(name, rc, name in graph.killed, graph.tail(name)) for name, rc in bad.items())
             )
         nodes = read_summaries(summary_dir, node_order(cfg))
-    plant = PlantSummary.from_dict(nodes["plant"].report)
+    plant = PlantSummary.from_dict(nodes["plant"].report) if "plant" in nodes else None
     return GraphRun(
         plant=plant, nodes=nodes, domain_id=lease.domain_id, bag=cfg.recorder.path if cfg.recorder is not None else None
     )

@@ -4,7 +4,10 @@ Between ``sava-valve-driver`` and ``sava-controller`` (``state_topic:=/sava/stat
 sample wakes the node: its channels (:class:`~sava_ros.estimation.channels.ChannelReader`) and the valve
 areas held over the period (the newest /sava/valve_cmd, a polled input) go through one
 :class:`~sava_ros.estimation.kalman.KalmanEstimator` update, and the estimate leaves with the sample's stamp,
-so the controller's state-age watchdog and the command's latency stamp work as with the plant. While the
+so the controller's state-age watchdog and the command's latency stamp work as with the plant. The filter's
+own clock counts samples (``sample_clock``): the driver stamps a sample with its host time, which jitters
+by up to a period on a loaded machine, and a late tick read as a two-period gap would put the prediction a
+period ahead of the rig. While the
 channels left cannot support the estimate (the filter's health rule) nothing is published: the
 controller's state goes stale, it stops commanding, and the driver's watchdog sends the valves to the
 fail-safe opening, the existing path. /diagnostics says why (``reason``), with the innovation statistics,
@@ -73,7 +76,10 @@ class EstimatorNode(LoopNode):
         self.pub = self.add_publisher(STATE_ESTIMATE)
         self.diag_pub = self.add_publisher(DIAGNOSTICS)
         self.cmd_in = self.add_input(VALVE_CMD, qos=input_qos(VALVE_CMD, realtime=rt), wake=False)
-        self.add_input(STATE, self._on_state, qos=input_qos(STATE, realtime=rt))
+        # every sample, in order, in both modes: a sample dropped for a newer one is a period predicted blind
+        self.add_input(STATE, self._on_state)
+        self._count_clock = self.cfg.sample_clock == "count"
+        self._dt = params.integration.dt
         self.every(self.cfg.diagnostics_period, self._publish_diagnostics)
         self.get_logger().info(f"estimator on {', '.join(channels)}; {self.est.reason}")
 
@@ -115,7 +121,8 @@ class EstimatorNode(LoopNode):
             return
         y, stamp = got
         t = s_from_ns(stamp)
-        x, _std = self.est.update(t, y, self.held.at(t))
+        t_filter = self.est.counters.updates * self._dt if self._count_clock else t
+        x, _std = self.est.update(t_filter, y, self.held.at(t))
         healthy, reason = self.est.health()
         if healthy != self._was_healthy:
             log = self.get_logger().info if healthy else self.get_logger().error

@@ -5,7 +5,8 @@ controller and recorder do not change. Every command passes the shared safety la
 ``backend:=sim|serial|package.module:Class`` writes the valves and reads the sensors (``sava_ros.hardware``,
 ``docs/hardware.md``). A hardware error does not crash the node: it reports ERROR, closes the backend
 and tries to reopen it every ``reopen_period``; the device's own watchdog holds its fail-safe meanwhile.
-The logic is :class:`sava_ros.hardware.driver.DriverLoop`.
+The logic is :class:`sava_ros.hardware.driver.DriverLoop`. With the sim backend and ``duration`` > 0 the node
+finishes when the simulated rig has run that long (the end of a ``sava graph --rig sim`` run).
 """
 
 from __future__ import annotations
@@ -19,11 +20,15 @@ from sava_ros.hardware.driver import DriverLoop
 from sava_ros.hardware.errors import HardwareError
 from sava_ros.hardware.options import SerialOptions, SimOptions
 from sava_ros.hardware.registry import make_backend
+from sava_ros.hardware.sim_backend import SimBackend
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics
 from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.runconfig import DriverRunConfig
+
+#: While waiting for the /sava/state subscribers: how often to look again [s].
+START_CHECK_S = 0.01
 
 
 class ValveDriverNode(LoopNode):
@@ -43,6 +48,8 @@ class ValveDriverNode(LoopNode):
         else:
             options = {}
         backend = make_backend(self.cfg.backend, **options)
+        # a simulated rig has an end, as the plant has (``sava graph --rig sim`` waits for it); a real one not
+        self._sim = backend if isinstance(backend, SimBackend) and self.cfg.duration > 0 else None
         self.loop = DriverLoop(params, backend, command_timeout=self.cfg.command_timeout)
         names = state_names(self.loop.layout)
         self.state_codec = JointStateCodec(names, len(names), len(names), len(names))
@@ -51,12 +58,20 @@ class ValveDriverNode(LoopNode):
         # polled by the tick: the driver wakes once per period, takes what came, writes the valves
         self.cmd_in = self.add_input(VALVE_CMD, wake=False)
         self.estop_in = self.add_input(ESTOP, wake=False)
-        self.start_tick(self.cfg.rate_hz, self._on_tick)
+        self.every(START_CHECK_S, self._try_start, first_in_s=0.0)
         self.every(self.cfg.diagnostics_period, self._publish_diagnostics)
+        self._started = False
         self._error: str | None = None
         self._next_open = 0.0
         backend.open()  # a first failure is a start-up error: one clear line and exit code 2
         self.get_logger().info(f"valve driver on backend {self.cfg.backend!r} at {self.cfg.rate_hz:g} Hz")
+
+    def _try_start(self) -> None:
+        """Start the tick once /sava/state has its min_state_subscribers (at once by default)."""
+        if self._started or self.state_pub.subscribers() < self.cfg.min_state_subscribers:
+            return
+        self._started = True
+        self.start_tick(self.cfg.rate_hz, self._on_tick)
 
     def _now_s(self) -> float:
         return s_from_ns(time.time_ns())
@@ -92,6 +107,8 @@ class ValveDriverNode(LoopNode):
                 c = self.state_codec
                 c.position[:], c.velocity[:], c.effort[:] = state.position, state.velocity, state.effort
                 self.state_pub.publish_raw(c.encode(state.stamp_ns))
+            if self._sim is not None and self._sim.plant.t >= self.cfg.duration - 0.5 * self._sim.params.integration.dt:
+                self.finish()
         except HardwareError as err:
             self._error = str(err)
             self.get_logger().error(f"hardware error: {err}; retrying every {self.cfg.reopen_period:g} s")

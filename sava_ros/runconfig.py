@@ -292,7 +292,8 @@ class EstimatorRunConfig(NodeRunConfig):
         metadata={
             "unit": "-",
             "doc": "the channels the rig has (empty: every measured channel); the others are ignored "
-            f"even when present, and a NaN on one of these counts as missing. Valid: {', '.join(CHANNELS)}",
+            "even when present, and a NaN on one of these counts as missing. Valid: "
+            + ", ".join(c for c in CHANNELS if not c.startswith("area_")),
             "source": "-",
         },
     )

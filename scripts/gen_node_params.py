@@ -17,6 +17,7 @@ from sava_ros.models.params import PlantParams
 from sava_ros.runconfig import (
     ControllerRunConfig,
     DriverRunConfig,
+    EstimatorRunConfig,
     PlantRunConfig,
     RecorderRunConfig,
     RoadRunConfig,
@@ -29,6 +30,7 @@ NODES: list[tuple[str, str, list[tuple[type, str]]]] = [
     ("sava-controller", "sava_controller", [(ControllerRunConfig, ""), (PlantParams, "")]),
     ("sava-road", "sava_road", [(RoadRunConfig, "")]),
     ("sava-recorder", "sava_recorder", [(RecorderRunConfig, "")]),
+    ("sava-estimator", "sava_estimator", [(EstimatorRunConfig, ""), (PlantParams, "")]),
     (
         "sava-valve-driver",
         "sava_valve_driver",

@@ -132,3 +132,25 @@ def test_unrecorded_counts_what_the_bag_lacks() -> None:
         report={"recorded": {"/sava/state": 1998}},
     )
     assert dataclasses.replace(run, nodes={**run.nodes, "recorder": rec}).unrecorded() == {"/sava/state": 2}
+
+
+def test_rig_sim_graph_runs_driver_and_estimator_instead_of_the_plant(tmp_path: Path) -> None:
+    import pytest
+
+    from sava_ros.errors import GraphError
+    from sava_ros.graph.runner import RigConfig, node_order
+    from sava_ros.hardware.options import SimOptions
+    from sava_ros.runconfig import DriverRunConfig, EstimatorRunConfig
+
+    rig = RigConfig(DriverRunConfig(duration=2.0), SimOptions(sensor_model="rig"), EstimatorRunConfig(mode="realtime"))
+    cfg = dataclasses.replace(config(True, "realtime"), rig=rig)
+    assert node_order(cfg) == ["recorder", "controller", "estimator", "valve_driver"]
+    doc = params_document(cfg, tmp_path)
+    assert "/sava_plant" not in doc and "/sava_road" not in doc
+    assert doc["/sava_controller"]["ros__parameters"]["state_topic"] == "/sava/state_estimate"
+    driver = doc["/sava_valve_driver"]["ros__parameters"]
+    assert driver["sim"]["sensor_model"] == "rig" and driver["duration"] == 2.0
+    assert driver["min_state_subscribers"] == 2  # estimator and recorder
+    assert doc["/sava_estimator"]["ros__parameters"]["summary_path"] == str(tmp_path / "estimator.json")
+    with pytest.raises(GraphError, match="realtime only"):
+        dataclasses.replace(config(True, "lockstep"), rig=rig)

@@ -16,11 +16,12 @@ pytestmark = pytest.mark.ros
 
 DURATION_S = 3.0
 #: Fractions of the recorded rig periods that must have an estimate, and a command fresh enough for the
-#: driver's watchdog (stamp within its command_timeout of 5 ms). On this 2-core machine at load ~1.8 a run
-#: gave 1.000 and 0.936 (the realtime controller answers the newest estimate; under load it skips some):
-#: the margin is for a busier machine (a late node loses periods, it does not slow the rig down).
+#: driver's watchdog (stamp within its command_timeout of 5 ms). On this 2-core machine at load 1.8-2.4
+#: runs gave 1.000 and 0.91-0.94: the realtime controller skips an estimate older than its max_state_age
+#: (one hop more than with the plant) and answers only the newest. The margin is for a busier machine
+#: (a late node loses periods, it does not slow the rig down).
 ESTIMATE_FRACTION = 0.95
-COMMANDED_FRACTION = 0.9
+COMMANDED_FRACTION = 0.85
 COMMAND_TIMEOUT_NS = 5_000_000
 
 

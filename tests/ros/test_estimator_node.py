@@ -83,6 +83,7 @@ def test_estimator_completes_a_rig_state(launch: Callable[..., Launcher], rclpy_
     est = np.array([got[s][bodies] for s in stamps])
     ref = np.array([truth[s][bodies] for s in stamps])
     ratio = np.sqrt(np.mean((est - ref) ** 2, axis=0)) / np.sqrt(np.mean(ref**2, axis=0))
+    print(f"velocity error RMS / RMS (seat, sprung, unsprung): {np.round(ratio, 3)}")
     assert np.all(ratio < VELOCITY_ERROR_RATIO), f"velocity error RMS / RMS per body: {ratio}"
 
 

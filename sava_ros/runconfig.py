@@ -316,6 +316,15 @@ class EstimatorRunConfig(NodeRunConfig):
             "choices": ["count", "stamp"],
         },
     )
+    min_subscribers: int = param_field(
+        0,
+        "-",
+        "subscribe /sava/state only once /sava/state_estimate has this many subscribers (controller, "
+        "recorder): a driver that waits for its state subscribers then waits for the whole chain, so a "
+        "recording misses no estimate (0: at once)",
+        ge=0,
+        source="-",
+    )
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
 
     def _check(self) -> None:

@@ -233,7 +233,9 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
             controller, state_topic=STATE_ESTIMATE.name, min_subscribers=controller.min_subscribers
         )
         del sections["road"]  # the simulated rig carries its own road (SimOptions.road): see node_order
-        sections["estimator"] = cfg.rig.estimator
+        sections["estimator"] = dataclasses.replace(  # the controller and the recorder hear every estimate
+            cfg.rig.estimator, min_subscribers=max(cfg.rig.estimator.min_subscribers, 2 if cfg.recorder else 1)
+        )
         # the estimator and the recorder hear the rig's first sample
         subs = 2 if cfg.recorder is not None else 1
         sections["valve_driver"] = dataclasses.replace(

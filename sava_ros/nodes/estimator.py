@@ -47,6 +47,9 @@ from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_p
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.runconfig import EstimatorRunConfig
 
+#: While waiting for the estimate's subscribers: how often to look again [s].
+START_CHECK_S = 0.01
+
 
 class EstimatorNode(LoopNode):
     def __init__(self, args: list[str] | None = None) -> None:
@@ -76,12 +79,20 @@ class EstimatorNode(LoopNode):
         self.pub = self.add_publisher(STATE_ESTIMATE)
         self.diag_pub = self.add_publisher(DIAGNOSTICS)
         self.cmd_in = self.add_input(VALVE_CMD, qos=input_qos(VALVE_CMD, realtime=rt), wake=False)
-        # every sample, in order, in both modes: a sample dropped for a newer one is a period predicted blind
-        self.add_input(STATE, self._on_state)
+        self._subscribed = False
+        self.every(START_CHECK_S, self._try_subscribe, first_in_s=0.0)
         self._count_clock = self.cfg.sample_clock == "count"
         self._dt = params.integration.dt
         self.every(self.cfg.diagnostics_period, self._publish_diagnostics)
         self.get_logger().info(f"estimator on {', '.join(channels)}; {self.est.reason}")
+
+    def _try_subscribe(self) -> None:
+        """Subscribe the rig's state once the estimate has its ``min_subscribers`` (at once by default)."""
+        if self._subscribed or self.pub.subscribers() < self.cfg.min_subscribers:
+            return
+        self._subscribed = True
+        # every sample, in order, in both modes: a sample dropped for a newer one is a period predicted blind
+        self.add_input(STATE, self._on_state)
 
     def _take_commands(self) -> None:
         for data, _info in self.cmd_in.take_all():

@@ -71,6 +71,9 @@ class ValveDriverNode(LoopNode):
         if self._started or self.state_pub.subscribers() < self.cfg.min_state_subscribers:
             return
         self._started = True
+        if self.cfg.min_state_subscribers and isinstance(self.loop.backend, SimBackend):
+            # restart the simulated rig now: its t = 0 sample was stamped at open(), before the wait
+            self.loop.backend.open()
         self.start_tick(self.cfg.rate_hz, self._on_tick)
 
     def _now_s(self) -> float:

@@ -151,6 +151,7 @@ def test_rig_sim_graph_runs_driver_and_estimator_instead_of_the_plant(tmp_path: 
     driver = doc["/sava_valve_driver"]["ros__parameters"]
     assert driver["sim"]["sensor_model"] == "rig" and driver["duration"] == 2.0
     assert driver["min_state_subscribers"] == 2  # estimator and recorder
+    assert doc["/sava_estimator"]["ros__parameters"]["min_subscribers"] == 2  # controller and recorder
     assert doc["/sava_estimator"]["ros__parameters"]["summary_path"] == str(tmp_path / "estimator.json")
     with pytest.raises(GraphError, match="realtime only"):
         dataclasses.replace(config(True, "lockstep"), rig=rig)

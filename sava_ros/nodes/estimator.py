@@ -136,8 +136,11 @@ class EstimatorNode(LoopNode):
         x, _std = self.est.update(t_filter, y, self.held.at(t))
         healthy, reason = self.est.health()
         if healthy != self._was_healthy:
-            log = self.get_logger().info if healthy else self.get_logger().error
-            log(f"estimate {'healthy' if healthy else 'UNHEALTHY, not publishing'}: {reason}")
+            # two call sites: rclpy refuses to change the severity of one call site between calls
+            if healthy:
+                self.get_logger().info(f"estimate healthy: {reason}")
+            else:
+                self.get_logger().error(f"estimate UNHEALTHY, not publishing: {reason}")
             self._was_healthy = healthy
         if not healthy:
             self.withheld += 1

@@ -25,6 +25,8 @@ N_SAMPLES = 2000
 #: Velocity error RMS over the velocity's own RMS: the offline filter gives 2-6 % (docs/estimation.md
 #: section 6); 20 % leaves room for a short record on a different road, yet fails an open-loop guess (~100 %).
 VELOCITY_ERROR_RATIO = 0.2
+#: Samples with only the strokes (an unsupported channel set: no estimate), then as many with every channel.
+DROPPED = 200
 #: How long the node gets to answer a chunk of samples (2-core machine under load).
 CHUNK_TIMEOUT_S = 20.0
 
@@ -62,21 +64,39 @@ def test_estimator_completes_a_rig_state(launch: Callable[..., Launcher], rclpy_
     try:
         assert _wait(exe, lambda: pub.get_subscription_count() >= 1, 60.0), "the estimator never subscribed"
         assert _wait(exe, lambda: node.count_publishers(STATE_ESTIMATE.name) >= 1, 30.0)
-        with rig:
-            for k in range(N_SAMPLES):
+        rig.open()
+        for k in range(N_SAMPLES):
+            sample = rig.read_sample(0.0)
+            assert sample is not None
+            # stamps = sim time, one dt apart: the filter's sample count and the stamps agree
+            msg = state_from_sample(sample, LUMPED, stamp_ns=sample.t_device_ns)
+            truth[msg.stamp_ns] = pack_state(params, rig.plant.x, rig.road.sample(rig.plant.t), 0).velocity
+            pub.publish(joint_state(msg.names, msg.position, msg.velocity, msg.effort, stamp_ns=msg.stamp_ns))
+            rig.write_areas(passive, 0.0)  # no /sava/valve_cmd: the estimator holds the fail-safe opening
+            if k % 200 == 199:  # stay well inside the topic's depth of 1000
+                assert _wait(exe, lambda k=k: len(got) >= k + 1 - 50, CHUNK_TIMEOUT_S), f"{len(got)} of {k + 1}"
+        assert _wait(exe, lambda: len(got) >= N_SAMPLES, CHUNK_TIMEOUT_S), f"{len(got)} estimates of {N_SAMPLES}"
+        # the rig loses everything but its strokes for DROPPED samples, then gets them back
+        phases: dict[str, list[int]] = {"strokes only": [], "recovered": []}
+        for phase in phases:
+            for _ in range(DROPPED):
                 sample = rig.read_sample(0.0)
                 assert sample is not None
-                # the estimator's time base is the stamp: sim time here, so every period is one dt apart
                 msg = state_from_sample(sample, LUMPED, stamp_ns=sample.t_device_ns)
-                truth[msg.stamp_ns] = pack_state(params, rig.plant.x, rig.road.sample(rig.plant.t), 0).velocity
+                if phase == "strokes only":
+                    msg.velocity[:], msg.effort[:] = np.nan, np.nan
+                phases[phase].append(msg.stamp_ns)
                 pub.publish(joint_state(msg.names, msg.position, msg.velocity, msg.effort, stamp_ns=msg.stamp_ns))
-                rig.write_areas(passive, 0.0)  # no /sava/valve_cmd: the estimator holds the fail-safe opening
-                if k % 200 == 199:  # stay well inside the topic's depth of 1000
-                    assert _wait(exe, lambda k=k: len(got) >= k + 1 - 50, CHUNK_TIMEOUT_S), f"{len(got)} of {k + 1}"
-        assert _wait(exe, lambda: len(got) >= N_SAMPLES, CHUNK_TIMEOUT_S), f"{len(got)} estimates of {N_SAMPLES}"
+                rig.write_areas(passive, 0.0)
+        last = phases["recovered"][-1]
+        assert _wait(exe, lambda: last in got, CHUNK_TIMEOUT_S), "no estimate after the channels came back"
     finally:
+        rig.close()
         exe.shutdown()
         node.destroy_node()
+    withheld = sum(s in got for s in phases["strokes only"])
+    assert withheld == 0, f"{withheld} estimates published from the strokes alone (unhealthy)"
+    assert sum(s in got for s in phases["recovered"]) >= DROPPED - 5  # healthy again at once: gains are cached
     names = state_names(LUMPED)
     bodies = [names.index(b) for b in ("seat", "sprung", "unsprung")]
     stamps = sorted(truth)[N_SAMPLES // 2 :]

@@ -12,9 +12,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import Enum
 
-from sava_ros.contract import Mode
+from sava_ros.contract import CHANNELS, STATE, STATE_ESTIMATE, Mode
 from sava_ros.errors import ParameterError
+from sava_ros.estimation.kalman import EstimatorParams
 from sava_ros.models.params import Validated, param_field
+
+#: The contract topics with the full-state layout a controller can take its state from.
+STATE_TOPICS: tuple[str, ...] = (STATE.name, STATE_ESTIMATE.name)
 
 _MODE_META = {
     "unit": "-",
@@ -150,10 +154,22 @@ class ControllerRunConfig(NodeRunConfig):
         ge=0,
         source="-",
     )
+    state_topic: str = field(
+        default=STATE.name,
+        metadata={
+            "unit": "-",
+            "doc": "the contract topic the state comes from: /sava/state (plant, full state) or "
+            "/sava/state_estimate (sava-estimator on a rig)",
+            "source": "-",
+            "choices": list(STATE_TOPICS),
+        },
+    )
 
     def _check(self) -> None:
         if self.trigger not in ("state", "timer"):
             raise ParameterError("trigger", f"must be 'state' or 'timer', got {self.trigger!r}")
+        if self.state_topic not in STATE_TOPICS:
+            raise ParameterError("state_topic", f"must be one of {', '.join(STATE_TOPICS)}, got {self.state_topic!r}")
 
 
 @dataclass(frozen=True)
@@ -252,6 +268,76 @@ class DriverRunConfig(NodeRunConfig):
     reopen_period: float = param_field(
         1.0, "s", "after a hardware error, try to reopen the backend this often", gt=0.0, source="-"
     )
+    min_state_subscribers: int = param_field(
+        0,
+        "-",
+        "wait for this many /sava/state subscribers (estimator, recorder) before the first valve write, so "
+        "a recording misses nothing (0: start at once, as on a rig that must not wait)",
+        ge=0,
+        source="-",
+    )
+    duration: float = param_field(
+        0.0,
+        "s",
+        "sim backend only: end the run (the node finishes, as the plant does) when the simulated rig "
+        "has run this long (0: run until stopped; a real rig always runs until stopped)",
+        ge=0.0,
+        source="-",
+    )
+
+
+@dataclass(frozen=True)
+class EstimatorRunConfig(NodeRunConfig):
+    """``sava-estimator``: which channels the rig has, how commands are held, and the filter's tuning."""
+
+    mode: Mode = field(default=Mode.LOCKSTEP, metadata=_MODE_META)
+    channels: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "unit": "-",
+            "doc": "the channels the rig has (empty: every measured channel); the others are ignored "
+            "even when present, and a NaN on one of these counts as missing. Valid: "
+            + ", ".join(c for c in CHANNELS if not c.startswith("area_")),
+            "source": "-",
+        },
+    )
+    command_timeout: float = param_field(
+        0.005,
+        "s",
+        "a valve command older than this (sample stamp - command stamp) no longer holds: the filter "
+        "propagates with the fail-safe opening, as the driver's watchdog does (set it as the driver's)",
+        gt=0.0,
+        source="-",
+    )
+    sample_clock: str = field(
+        default="count",
+        metadata={
+            "unit": "-",
+            "doc": "the filter's time: 'count' (every /sava/state is the next control period, as "
+            "sava-valve-driver publishes one per sample; host receive stamps jitter by a period) or "
+            "'stamp' (the message stamps are sample times: a gap of n periods is predicted through)",
+            "source": "-",
+            "choices": ["count", "stamp"],
+        },
+    )
+    min_subscribers: int = param_field(
+        0,
+        "-",
+        "subscribe /sava/state only once /sava/state_estimate has this many subscribers (controller, "
+        "recorder): a driver that waits for its state subscribers then waits for the whole chain, so a "
+        "recording misses no estimate (0: at once)",
+        ge=0,
+        source="-",
+    )
+    estimator: EstimatorParams = field(default_factory=EstimatorParams)
+
+    def _check(self) -> None:
+        if self.sample_clock not in ("count", "stamp"):
+            raise ParameterError("sample_clock", f"must be 'count' or 'stamp', got {self.sample_clock!r}")
+        unknown = [c for c in self.channels if c not in CHANNELS or c.startswith("area_")]
+        if unknown:
+            measured = [c for c in CHANNELS if not c.startswith("area_")]
+            raise ParameterError("channels", f"unknown channel {unknown[0]!r}; valid: {', '.join(measured)}")
 
 
 @dataclass(frozen=True)
@@ -299,6 +385,7 @@ def node_parameter_classes() -> dict[str, tuple[tuple[type, str], ...]]:
         "sava_controller": ((ControllerRunConfig, ""), (PlantParams, "")),
         "sava_road": ((RoadRunConfig, ""),),
         "sava_recorder": ((RecorderRunConfig, ""),),
+        "sava_estimator": ((EstimatorRunConfig, ""), (PlantParams, "")),
         "sava_valve_driver": (
             (DriverRunConfig, ""),
             (SerialOptions, "serial."),

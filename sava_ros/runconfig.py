@@ -62,14 +62,27 @@ class RealtimeOptions(Validated):
         if any(c < 0 for c in self.cpus):
             raise ParameterError("rt.cpus", f"CPU numbers are >= 0, got {list(self.cpus)}")
 
+    cpu_dma_latency_us: int = param_field(
+        -1,
+        "us",
+        "hold /dev/cpu_dma_latency at this wake-up latency while the node runs (0: CPUs never idle deeper "
+        "than polling; -1: leave the system's setting); for a dedicated bench machine",
+        ge=-1,
+        source="-",
+    )
+
     def options(self) -> dict[str, object]:
         """The keyword arguments of ``apply_hygiene`` (empty when every step is off)."""
-        on = self.cpus or self.priority or self.lock_memory or self.freeze_gc
-        return (
-            {"cpus": self.cpus, "priority": self.priority, "lock_memory": self.lock_memory, "freeze_gc": self.freeze_gc}
-            if on
-            else {}
-        )
+        on = self.cpus or self.priority or self.lock_memory or self.freeze_gc or self.cpu_dma_latency_us >= 0
+        if not on:
+            return {}
+        return {
+            "cpus": self.cpus,
+            "priority": self.priority,
+            "lock_memory": self.lock_memory,
+            "freeze_gc": self.freeze_gc,
+            "cpu_dma_latency_us": self.cpu_dma_latency_us,
+        }
 
 
 @dataclass(frozen=True)

@@ -182,18 +182,20 @@ def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
     The control loop (plant and controller, which run one after the other each period) gets the last CPU
     this process may use and SCHED_FIFO (plant 80, controller 79); road (70) and recorder (no FIFO: its
     bursts must not starve anyone) get the first CPU; all lock their memory and freeze the garbage
-    collector. On a single CPU everyone shares it."""
+    collector; the plant holds the CPUs out of idle states (``cpu_dma_latency`` 0) while it runs. On a single
+    CPU everyone shares it."""
     cpus = sorted(os.sched_getaffinity(0))
     loop_cpu, side_cpu = (cpus[-1],), (cpus[0],)
 
-    def rt(run: Any, cpu: tuple[int, ...], priority: int) -> Any:
-        return dataclasses.replace(
-            run, rt=RealtimeOptions(cpus=cpu, priority=priority, lock_memory=True, freeze_gc=True)
+    def rt(run: Any, cpu: tuple[int, ...], priority: int, latency: int = -1) -> Any:
+        opts = RealtimeOptions(
+            cpus=cpu, priority=priority, lock_memory=True, freeze_gc=True, cpu_dma_latency_us=latency
         )
+        return dataclasses.replace(run, rt=opts)
 
     return dataclasses.replace(
         cfg,
-        plant=rt(cfg.plant, loop_cpu, 80),
+        plant=rt(cfg.plant, loop_cpu, 80, latency=0),  # one process holds the system-wide request
         controller=rt(cfg.controller, loop_cpu, 79),
         road=rt(cfg.road, side_cpu, 70),
         recorder=rt(cfg.recorder, side_cpu, 0) if cfg.recorder is not None else None,

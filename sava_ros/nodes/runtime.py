@@ -331,6 +331,9 @@ class Runtime:
             priority=max(int(o.get("priority", 0)) for o in opts),
             lock_memory=any(o.get("lock_memory") for o in opts),
             freeze_gc=any(o.get("freeze_gc") for o in opts),
+            cpu_dma_latency_us=min(
+                (int(o["cpu_dma_latency_us"]) for o in opts if int(o.get("cpu_dma_latency_us", -1)) >= 0), default=-1
+            ),
         )
         log = self.nodes[0].get_logger()
         for line in self.hygiene.applied:

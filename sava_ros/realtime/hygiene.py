@@ -12,6 +12,11 @@ fault in memory or wait for the garbage collector:
 - ``freeze_gc``: ``gc.freeze()`` moves every object of the set-up into a permanent generation and the
   automatic collector is turned off for the run; the loop calls :func:`collect_garbage` at a moment of
   its choosing (right after a tick), so a collection never lands inside a period.
+- ``cpu_dma_latency_us``: a PM QoS request on ``/dev/cpu_dma_latency`` (what cyclictest does), held
+  while the process runs: the CPUs stay out of idle states deeper than this wake-up latency (0: they only
+  poll). On an idle machine most of a cross-process round trip is the CPUs waking up (measured here:
+  bare round trip p50 152-176 us without, 57 us with 0); it costs power (and, on a VM, host CPU), so it is
+  for a dedicated bench machine;
 - the timer slack of the loop thread is set to 1 ns when any step is on, so an absolute-deadline sleep
   wakes on time (Linux adds 50 us by default to a SCHED_OTHER thread's timers).
 
@@ -25,6 +30,7 @@ import ctypes
 import ctypes.util
 import gc
 import os
+import struct
 import time
 from dataclasses import dataclass, field
 
@@ -50,8 +56,17 @@ def _libc() -> ctypes.CDLL | None:
         return None
 
 
+#: Open PM QoS requests: the kernel keeps a request only while its file descriptor is open.
+_PM_QOS_FDS: list[int] = []
+
+
 def apply_hygiene(
-    *, cpus: tuple[int, ...] = (), priority: int = 0, lock_memory: bool = False, freeze_gc: bool = False
+    *,
+    cpus: tuple[int, ...] = (),
+    priority: int = 0,
+    lock_memory: bool = False,
+    freeze_gc: bool = False,
+    cpu_dma_latency_us: int = -1,
 ) -> HygieneReport:
     """Apply the steps asked for (see the module doc); never raises for what the system refuses."""
     report = HygieneReport()
@@ -95,7 +110,17 @@ def apply_hygiene(
         gc.freeze()
         gc.disable()
         report.applied.append(f"gc frozen ({gc.get_freeze_count()} objects), collected off the loop")
-    on = cpus or priority or lock_memory or freeze_gc
+    if cpu_dma_latency_us >= 0:
+        try:
+            fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
+            os.write(fd, struct.pack("i", cpu_dma_latency_us))
+            _PM_QOS_FDS.append(fd)
+            report.applied.append(f"cpu_dma_latency {cpu_dma_latency_us} us")
+        except OSError as err:
+            report.refused.append(
+                f"cpu_dma_latency {cpu_dma_latency_us} us: {err.strerror} (needs root and /dev/cpu_dma_latency)"
+            )
+    on = cpus or priority or lock_memory or freeze_gc or cpu_dma_latency_us >= 0
     if on and libc is not None and libc.prctl(_PR_SET_TIMERSLACK, 1, 0, 0, 0) == 0:
         report.applied.append("timer slack 1 ns")
     return report

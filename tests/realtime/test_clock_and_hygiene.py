@@ -98,3 +98,20 @@ print(json.dumps({"applied": r.applied, "refused": r.refused, "fifo": policy == 
     assert len(mlock) == 1
     if os.geteuid() == 0:
         assert mlock[0] in out["applied"]
+
+
+def test_the_cpu_wake_latency_request_is_held_or_refused_with_a_reason() -> None:
+    code = """
+import json
+from sava_ros.realtime import hygiene
+r = hygiene.apply_hygiene(cpu_dma_latency_us=0)
+print(json.dumps({"applied": r.applied, "refused": r.refused, "held": len(hygiene._PM_QOS_FDS)}))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 0, proc.stderr
+    import json
+
+    out = json.loads(proc.stdout)
+    lines = [x for x in out["applied"] + out["refused"] if x.startswith("cpu_dma_latency 0 us")]
+    assert len(lines) == 1
+    assert out["held"] == (1 if lines[0] in out["applied"] else 0)  # the request lives as long as its fd

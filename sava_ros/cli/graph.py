@@ -193,6 +193,8 @@ EXIT_DEGRADED = 3
 def degraded(run: GraphRun) -> str:
     """Why the run's control did not happen (empty when it did)."""
     s = run.plant
+    if s is None:  # a --rig run: the valve driver's guard has the figures
+        return ""
     if s.steps and s.commands_accepted < CONTROLLED_FRACTION * s.steps:
         return (
             f"only {s.commands_accepted} of {s.steps} steps had an accepted valve command "

@@ -75,7 +75,9 @@ def test_estimator_completes_a_rig_state(launch: Callable[..., Launcher], rclpy_
             rig.write_areas(passive, 0.0)  # no /sava/valve_cmd: the estimator holds the fail-safe opening
             if k % 200 == 199:  # stay well inside the topic's depth of 1000
                 assert _wait(exe, lambda k=k: len(got) >= k + 1 - 50, CHUNK_TIMEOUT_S), f"{len(got)} of {k + 1}"
-        assert _wait(exe, lambda: len(got) >= N_SAMPLES, CHUNK_TIMEOUT_S), f"{len(got)} estimates of {N_SAMPLES}"
+        # the first estimate can go out before the estimator's publisher has matched this subscription (its
+        # match is not visible from here; volatile QoS): one of them may be missing, never more
+        assert _wait(exe, lambda: len(got) >= N_SAMPLES - 1, CHUNK_TIMEOUT_S), f"{len(got)} estimates of {N_SAMPLES}"
         # the rig loses everything but its strokes for DROPPED samples, then gets them back
         phases: dict[str, list[int]] = {"strokes only": [], "recovered": []}
         for phase in phases:
@@ -99,7 +101,7 @@ def test_estimator_completes_a_rig_state(launch: Callable[..., Launcher], rclpy_
     assert sum(s in got for s in phases["recovered"]) >= DROPPED - 5  # healthy again at once: gains are cached
     names = state_names(LUMPED)
     bodies = [names.index(b) for b in ("seat", "sprung", "unsprung")]
-    stamps = sorted(truth)[N_SAMPLES // 2 :]
+    stamps = [s for s in sorted(truth)[N_SAMPLES // 2 :] if s in got]
     est = np.array([got[s][bodies] for s in stamps])
     ref = np.array([truth[s][bodies] for s in stamps])
     ratio = np.sqrt(np.mean((est - ref) ** 2, axis=0)) / np.sqrt(np.mean(ref**2, axis=0))

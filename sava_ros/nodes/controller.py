@@ -35,9 +35,7 @@ from sava_ros.control import make_controller
 from sava_ros.control.lyapunov import LyapunovGains
 from sava_ros.errors import ControlError
 from sava_ros.models.layout import layout_for
-from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics
-from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.plant.step import initial_state
 from sava_ros.runconfig import ControllerRunConfig, node_parameter_classes
@@ -55,11 +53,7 @@ class ControllerNode(LoopNode):
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_controller")
-        declare_dataclass_parameters(self, PlantParams)
-        declare_dataclass_parameters(self, ControllerRunConfig)
-        params: PlantParams = read_dataclass_parameters(self, PlantParams)
-        self.cfg: ControllerRunConfig = read_dataclass_parameters(self, ControllerRunConfig)
-        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
+        params, self.cfg = self.configure(ControllerRunConfig)
         options = {}
         if self.cfg.gains_file:
             if self.cfg.controller != "lyapunov":

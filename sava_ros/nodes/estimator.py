@@ -41,9 +41,7 @@ from sava_ros.estimation.kalman import KalmanEstimator
 from sava_ros.estimation.model import MEASURED
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import layout_for
-from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics
-from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.runconfig import EstimatorRunConfig, node_parameter_classes
 
@@ -57,11 +55,7 @@ class EstimatorNode(LoopNode):
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_estimator")
-        declare_dataclass_parameters(self, PlantParams)
-        declare_dataclass_parameters(self, EstimatorRunConfig)
-        params: PlantParams = read_dataclass_parameters(self, PlantParams)
-        self.cfg: EstimatorRunConfig = read_dataclass_parameters(self, EstimatorRunConfig)
-        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
+        params, self.cfg = self.configure(EstimatorRunConfig)
         channels = self.cfg.channels or MEASURED
         self.est = KalmanEstimator(params, self.cfg.estimator, channels=channels)
         self.est.warm_up()  # the Riccati solves of the expected channels now, not in the loop

@@ -34,9 +34,7 @@ from sava_ros.contract import (
 )
 from sava_ros.errors import GraphError
 from sava_ros.models.layout import layout_for
-from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics
-from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.plant.step import Plant
 from sava_ros.runconfig import PlantRunConfig, node_parameter_classes
@@ -59,11 +57,7 @@ class PlantNode(LoopNode):
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_plant")
-        declare_dataclass_parameters(self, PlantParams)
-        declare_dataclass_parameters(self, PlantRunConfig)
-        params: PlantParams = read_dataclass_parameters(self, PlantParams)
-        self.cfg: PlantRunConfig = read_dataclass_parameters(self, PlantRunConfig)
-        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
+        params, self.cfg = self.configure(PlantRunConfig)
         self.loop = PlantLoop(
             params,
             mode=self.cfg.mode,

@@ -19,7 +19,6 @@ from typing import Any
 from sava_ros.bag import BagWriter
 from sava_ros.bag.errors import BagSchemaError, BagWriteError
 from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec
-from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for, message_class
 from sava_ros.runconfig import RecorderRunConfig, node_parameter_classes
 
@@ -34,9 +33,7 @@ class RecorderNode(LoopNode):
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_recorder")
-        declare_dataclass_parameters(self, RecorderRunConfig)
-        self.cfg: RecorderRunConfig = read_dataclass_parameters(self, RecorderRunConfig)
-        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
+        _, self.cfg = self.configure(RecorderRunConfig, plant=False)
 
         mb = self.cfg.split_size_mb
         self.writer = BagWriter(

@@ -13,7 +13,6 @@ from typing import Any
 
 from sava_ros.bag.cdr import JointStateCodec, decode_clock
 from sava_ros.contract import CLOCK, ROAD, ROAD_ENTRY, ROAD_LOOKAHEAD, Mode, ns_from_s, s_from_ns
-from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
 from sava_ros.road import make_road
 from sava_ros.runconfig import RoadRunConfig, node_parameter_classes
@@ -30,9 +29,7 @@ class RoadNode(LoopNode):
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_road")
-        declare_dataclass_parameters(self, RoadRunConfig)
-        self.cfg: RoadRunConfig = read_dataclass_parameters(self, RoadRunConfig)
-        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
+        _, self.cfg = self.configure(RoadRunConfig, plant=False)
         self.road = make_road(
             self.cfg.road, speed_kmh=self.cfg.speed_kmh, duration=self.cfg.duration, seed=self.cfg.seed
         )

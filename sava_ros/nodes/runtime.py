@@ -49,7 +49,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import rclpy
 from rclpy.callback_groups import CallbackGroup
@@ -63,11 +63,12 @@ from rclpy.signals import SignalHandlerOptions
 
 from sava_ros.contract import STACK_DUMP_SIGNAL, QosSpec, Topic
 from sava_ros.errors import SavaError
+from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import qos_profile
-from sava_ros.nodes.params import error_line
+from sava_ros.nodes.params import declare_dataclass_parameters, error_line, read_dataclass_parameters
 from sava_ros.realtime.clock import Schedule, monotonic_ns, sleep_until_ns
 from sava_ros.realtime.hygiene import HygieneReport, apply_hygiene, collect_garbage
-from sava_ros.runconfig import unknown_parameter
+from sava_ros.runconfig import NodeRunConfig, unknown_parameter
 
 #: Exit code of a node stopped by a SavaError (the same code the ``sava`` CLI uses).
 EXIT_SAVA_ERROR = 2
@@ -90,6 +91,7 @@ DRAIN_MAX_S = 5.0
 TEARDOWN_TIMEOUT_S = 2.0
 
 Handler = Callable[[Any, dict[str, int]], None]
+RunT = TypeVar("RunT", bound=NodeRunConfig)
 
 
 class _LoopCallbackGroup(CallbackGroup):
@@ -214,6 +216,18 @@ class LoopNode(Node):
         self._runtime: Runtime | None = None
 
     # ----------------------------------------------------------------------------------- set-up
+
+    def configure(self, run_cls: type[RunT], *, plant: bool = True) -> tuple[PlantParams, RunT]:
+        """Declare and read the node's ROS parameters: the physical ones (``PlantParams``, unless ``plant``
+        is False: then the defaults) and its run options ``run_cls`` (a ``NodeRunConfig``), and take the
+        summary path and real-time options every node has. Returns (plant parameters, run options)."""
+        if plant:
+            declare_dataclass_parameters(self, PlantParams)
+        declare_dataclass_parameters(self, run_cls)
+        params = read_dataclass_parameters(self, PlantParams) if plant else PlantParams()
+        cfg = read_dataclass_parameters(self, run_cls)
+        self.summary_path, self.rt_options = cfg.summary_path, cfg.rt.options()
+        return params, cfg
 
     def add_input(
         self,

@@ -21,7 +21,6 @@ from sava_ros.hardware.errors import HardwareError
 from sava_ros.hardware.options import SerialOptions, SimOptions
 from sava_ros.hardware.registry import make_backend
 from sava_ros.hardware.sim_backend import SimBackend
-from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import diagnostics
 from sava_ros.nodes.params import declare_dataclass_parameters, read_dataclass_parameters
 from sava_ros.nodes.runtime import LoopNode, main_for
@@ -39,11 +38,7 @@ class ValveDriverNode(LoopNode):
 
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__("sava_valve_driver")
-        declare_dataclass_parameters(self, PlantParams)
-        declare_dataclass_parameters(self, DriverRunConfig)
-        params: PlantParams = read_dataclass_parameters(self, PlantParams)
-        self.cfg: DriverRunConfig = read_dataclass_parameters(self, DriverRunConfig)
-        self.summary_path, self.rt_options = self.cfg.summary_path, self.cfg.rt.options()
+        params, self.cfg = self.configure(DriverRunConfig)
         if self.cfg.backend == "serial":
             declare_dataclass_parameters(self, SerialOptions, prefix="serial.")
             options = read_dataclass_parameters(self, SerialOptions, prefix="serial.").backend_options()

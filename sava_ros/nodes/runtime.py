@@ -430,13 +430,17 @@ class Runtime:
                 return
             if tick - now > FINE_SLEEP_NS:
                 until = tick - FINE_SLEEP_NS // 2  # wake a little early, then sleep to the deadline exactly
+        self.waits += 1
+        self._fill_wait_set().wait(max(0, until - now))
+
+    def _fill_wait_set(self) -> Any:
+        """The wait set with the waking inputs and the stop guard condition (rcl clears it at every wait)."""
         ws = self._wait_set
         ws.clear_entities()
         for inp in self._waking:
             ws.add_subscription(inp._handle)
         ws.add_guard_condition(self._stop_gc.handle)
-        self.waits += 1
-        ws.wait(max(0, until - now))
+        return ws
 
     def _serve_services(self) -> None:
         """Answer the parameter (and type description) service requests that are in. Polled every
@@ -467,11 +471,7 @@ class Runtime:
             if self._dispatch_waking():
                 idle_since = time.monotonic()
                 continue
-            ws = self._wait_set
-            ws.clear_entities()
-            for inp in self._waking:
-                ws.add_subscription(inp._handle)
-            ws.wait(50_000_000)
+            self._fill_wait_set().wait(50_000_000)
 
     # ------------------------------------------------------------------------------ end of run
 

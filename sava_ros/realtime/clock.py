@@ -12,8 +12,6 @@ import ctypes
 import ctypes.util
 import time
 
-import numpy as np
-
 from sava_ros.realtime.stats import LatencyStats
 
 CLOCK_MONOTONIC = time.CLOCK_MONOTONIC
@@ -101,8 +99,3 @@ class Schedule:
     def diagnostics(self) -> dict[str, object]:
         """Tick count, missed deadlines and the wake-up lateness p50/p99/max [ms]."""
         return {"ticks": self.ticks, "missed_deadlines": self.missed, **self.lateness.diagnostics_ms("tick_late")}
-
-
-def percentile_ms(values_s: np.ndarray, q: float) -> float:
-    """The ``q``-th percentile of ``values_s`` [s] in ms (NaN for none)."""
-    return float(np.percentile(values_s, q) * 1e3) if len(values_s) else float("nan")

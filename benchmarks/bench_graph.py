@@ -103,16 +103,18 @@ def _bare_loop(role: str, rounds: int) -> None:
         rclpy.try_shutdown()
 
 
-def bare_round_trip(rounds: int) -> tuple[float, float, float]:
-    """(round trips/s, p50 us, p99 us) of the bare two-process wait-set round trip."""
+def bare_round_trip(rounds: int, *, hold_cpu_latency: bool = False) -> tuple[float, float, float]:
+    """(round trips/s, p50 us, p99 us) of the bare two-process wait-set round trip; with
+    ``hold_cpu_latency`` the driver holds /dev/cpu_dma_latency at 0 while it measures (``rt.cpu_dma_latency_us``)."""
     import subprocess
 
     with allocate_domain() as lease:
         env = lease.env()
         echo = NodeSpec("echo", (sys.executable, __file__, "--bare", "echo"))
+        hold = ["--hold-cpu-latency"] if hold_cpu_latency else []
         with Launcher([echo], env=env, sink=lambda _line: None):
             out = subprocess.run(
-                [sys.executable, __file__, "--bare", "driver", "--rounds", str(rounds)],
+                [sys.executable, __file__, "--bare", "driver", "--rounds", str(rounds), *hold],
                 env=env,
                 capture_output=True,
                 text=True,
@@ -207,8 +209,13 @@ def main() -> int:
     ap.add_argument("--rates", type=float, nargs="+", default=[500.0, 1000.0, 2000.0])
     ap.add_argument("--rounds", type=int, default=ROUNDS)
     ap.add_argument("--bare", choices=["echo", "driver"], help=argparse.SUPPRESS)
+    ap.add_argument("--hold-cpu-latency", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.bare:
+        if args.hold_cpu_latency:
+            from sava_ros.realtime.hygiene import apply_hygiene
+
+            apply_hygiene(cpu_dma_latency_us=0)  # held by this process until it exits
         _bare_loop(args.bare, args.rounds)
         return 0
     quiet = lambda _line: None  # noqa: E731
@@ -217,6 +224,11 @@ def main() -> int:
     print(
         f"baseline: bare rclpy round trip (2 processes, wait sets, raw {N_ENTRIES}-entry JointState): "
         f"{rate:,.0f} round trips/s, p50 {p50:.0f} us, p99 {p99:.0f} us"
+    )
+    held = bare_round_trip(args.rounds, hold_cpu_latency=True)
+    print(
+        f"  the same with /dev/cpu_dma_latency held at 0: {held[0]:,.0f} round trips/s, p50 {held[1]:.0f} us, "
+        f"p99 {held[2]:.0f} us (CPUs kept out of idle states; rt.cpu_dma_latency_us)"
     )
     stages = stage_costs()
     print("per-step work of a lockstep step without transport [us]:")

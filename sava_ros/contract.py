@@ -141,11 +141,12 @@ ESTOP = Topic(
 )
 
 
-def input_qos(topic: Topic, *, realtime: bool) -> QosSpec:
+def input_qos(topic: Topic, *, realtime: bool, keep: int = 1) -> QosSpec:
     """QoS a node subscribes to a control-loop input with. Lockstep: the topic's own (deep: nothing may be
-    lost). Realtime: keep only the newest sample, so a node that fell behind acts on the present, never
-    works through a backlog of old states or commands (history is not part of QoS compatibility)."""
-    return dataclasses.replace(topic.qos, history="keep_last", depth=1) if realtime else topic.qos
+    lost). Realtime: keep only the newest ``keep`` samples, so a node that fell behind acts on the present,
+    never works through a backlog of old states or commands (history is not part of QoS compatibility); a
+    polled input that takes everything at each tick keeps a few periods (``keep`` > 1)."""
+    return dataclasses.replace(topic.qos, history="keep_last", depth=keep) if realtime else topic.qos
 
 
 ALL_TOPICS: tuple[Topic, ...] = (ROAD, STATE, STATE_ESTIMATE, VALVE_CMD, CLOCK, DIAGNOSTICS, ESTOP)

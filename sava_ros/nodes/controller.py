@@ -92,7 +92,7 @@ class ControllerNode(LoopNode):
         stamp = self.state_codec.decode(data)
         if stamp is not None:
             c = self.state_codec
-            x = self.reader.read(c.position, c.velocity, c.effort, self._x).copy()
+            x = self.reader.read(c.position, c.velocity, c.effort, self._x)  # refilled in place: the newest
         else:  # another entry order, or extra entries: by name
             try:
                 m = decode_joint_state(data)

@@ -10,7 +10,6 @@ this node moves bytes between it and the topics (``JointStateCodec``, no message
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from typing import Any
 
@@ -84,7 +83,7 @@ class PlantNode(LoopNode):
         )
         # realtime: every command that came in during the period is taken at the tick (each one counted by
         # the guard, the newest valid one applied), so the queue holds a few periods, not only the newest
-        cmd_qos = dataclasses.replace(input_qos(VALVE_CMD, realtime=rt), depth=RT_COMMAND_DEPTH) if rt else None
+        cmd_qos = input_qos(VALVE_CMD, realtime=rt, keep=RT_COMMAND_DEPTH)
         self.cmd_in = self.add_input(VALVE_CMD, self._on_command if wake else None, qos=cmd_qos, wake=wake)
         self.estop_in = self.add_input(ESTOP, self._on_estop if wake else None, wake=wake)
         self.every(self.cfg.diagnostics_period, self._publish_diagnostics)

@@ -445,7 +445,7 @@ class Runtime:
     def _serve_services(self) -> None:
         """Answer the parameter (and type description) service requests that are in. Polled every
         SERVICE_POLL_S between periods instead of waited on: they are rare, and each entity in the hot wait
-        set costs every wait (measured: ~40 us per lockstep step for a node's 7 services)."""
+        set is attached and checked at every wait, and a node has seven services."""
         if not self._services:
             return
         ws = self._service_ws

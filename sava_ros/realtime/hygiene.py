@@ -14,9 +14,9 @@ fault in memory or wait for the garbage collector:
   its choosing (right after a tick), so a collection never lands inside a period.
 - ``cpu_dma_latency_us``: a PM QoS request on ``/dev/cpu_dma_latency`` (what cyclictest does), held
   while the process runs: the CPUs stay out of idle states deeper than this wake-up latency (0: they only
-  poll). On an idle machine most of a cross-process round trip is the CPUs waking up (measured here:
-  bare round trip p50 152-176 us without, 57 us with 0); it costs power (and, on a VM, host CPU), so it is
-  for a dedicated bench machine;
+  poll). On an idle machine most of a cross-process round trip is the CPUs waking up (the bare round trip
+  of ``benchmarks/bench_graph.py``, p50 195 us without, 52 us with 0, load 0.1); it costs power (and,
+  on a VM, host CPU), so it is for a dedicated bench machine;
 - the timer slack of the loop thread is set to 1 ns when any step is on, so an absolute-deadline sleep
   wakes on time (Linux adds 50 us by default to a SCHED_OTHER thread's timers).
 

@@ -67,6 +67,22 @@ def road_samples(road: RoadProfile, t: np.ndarray) -> np.ndarray:
     return np.column_stack([np.asarray(road.displacement(t), dtype=float), np.asarray(road.velocity(t), dtype=float)])
 
 
+def _setup(
+    params: PlantParams, road: RoadProfile, duration: float, x0: np.ndarray | None
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """What every simulation loop starts from: period count, control instants [s], the road sample of
+    each instant (checked finite) and the initial state."""
+    if not duration > 0:
+        raise SimulationError(f"duration must be > 0 s, got {duration!r}")
+    it = params.integration
+    n = round(duration * it.control_rate_hz)
+    t = np.arange(n) * it.dt
+    rs = np.ascontiguousarray(road_samples(road, t))
+    if not np.all(np.isfinite(rs)):
+        raise SimulationError(f"road {road.name!r} gave non-finite samples")
+    return n, t, rs, initial_state(params) if x0 is None else np.array(x0, dtype=float)
+
+
 def simulate(
     params: PlantParams,
     road: RoadProfile,
@@ -78,16 +94,8 @@ def simulate(
     meta: dict[str, Any] | None = None,
 ) -> SimResult:
     """Simulate ``duration`` seconds; the controller (default: valves fixed passive) runs each period."""
-    if not duration > 0:
-        raise SimulationError(f"duration must be > 0 s, got {duration!r}")
-    it = params.integration
-    n = round(duration * it.control_rate_hz)
-    t = np.arange(n) * it.dt
-    rs = np.ascontiguousarray(road_samples(road, t))
-    if not np.all(np.isfinite(rs)):
-        raise SimulationError(f"road {road.name!r} gave non-finite samples")
+    n, t, rs, x = _setup(params, road, duration, x0)
     controller = controller if controller is not None else FixedValves(params)
-    x = initial_state(params) if x0 is None else np.array(x0, dtype=float)
     xs = np.empty((n, x.size))
     cmds = np.empty((n, 2))
     bar = _progress(n, progress)
@@ -98,7 +106,7 @@ def simulate(
         for k0 in range(0, n, CHUNK):
             k1 = min(n, k0 + CHUNK)
             if not _run_compiled(x, rs, p, gains, iso, k0, k1, xs, cmds):
-                raise SimulationError(f"the state became non-finite near t = {k1 * it.dt:.3f} s")
+                raise SimulationError(f"the state became non-finite near t = {k1 * params.integration.dt:.3f} s")
             bar.update(k1 - k0)
     else:
         for k in range(n):
@@ -180,18 +188,10 @@ def simulate_estimated(
     computes the command from the estimate; the plant advances with it. Defaults: the default sensor
     model (seed 0) and a filter tuned with the same sensor parameters.
     """
-    if not duration > 0:
-        raise SimulationError(f"duration must be > 0 s, got {duration!r}")
-    it = params.integration
-    n = round(duration * it.control_rate_hz)
-    t = np.arange(n) * it.dt
-    rs = np.ascontiguousarray(road_samples(road, t))
-    if not np.all(np.isfinite(rs)):
-        raise SimulationError(f"road {road.name!r} gave non-finite samples")
+    n, t, rs, x = _setup(params, road, duration, x0)
     sensors = SensorModel(params) if sensors is None else sensors
     estimator = KalmanEstimator(params, EstimatorParams(sensors=sensors.sensors)) if estimator is None else estimator
     estimator.warm_up()
-    x = initial_state(params) if x0 is None else np.array(x0, dtype=float)
     lay = estimator.layout
     xs, xh, sd = np.empty((n, x.size)), np.empty((n, x.size)), np.empty((n, x.size))
     ys = np.empty((n, len(CHANNELS)))

@@ -25,6 +25,7 @@ TIMEOUT_S = 0.02  # the plant's command_timeout in these tests
 #: Fail-safe must follow the last command within the timeout plus scheduling slack of a loaded 2-core
 #: machine (timer jitter, the plant's tick, the recorder's receive stamp).
 FAILSAFE_SLACK_S = 0.15
+KILL_LAG_S = 0.05  # how long a SIGKILLed process may still publish after kill() returns (scheduling)
 
 
 def states(bag: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -112,6 +113,8 @@ def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
     time.sleep(1.5)  # under control for a while
     t_kill = time.time()
     os.killpg(ctrl.pids["controller"], signal.SIGKILL)
+    # SIGKILL takes effect asynchronously: a command stamped in this window is the dead controller's last
+    t_dead = time.time() + KILL_LAG_S
     time.sleep(0.2)
     assert ctrl.stop() == {"controller": -signal.SIGKILL}  # reaps it: it died of the SIGKILL
     time.sleep(1.5)
@@ -123,7 +126,8 @@ def test_killed_controller_sends_the_valves_to_failsafe_and_a_new_one_resumes(
     assert len(cmd) > 100, f"only {len(cmd)} commands recorded"
     gaps = np.diff(cmd)
     k = int(np.argmax(gaps))
-    assert gaps[k] > 0.8 and cmd[k] < t_kill < cmd[k + 1], "no gap in the commands where the controller was dead"
+    gap_at_kill = gaps[k] > 0.8 and cmd[k] < t_dead and t_kill < cmd[k + 1]
+    assert gap_at_kill, "no gap in the commands where the controller was dead"
     t_last, t_back = cmd[k], cmd[k + 1]
     passive = np.array(hyd.passive_areas(PlantParams()))
     after = (t > t_last) & (t < t_back)

@@ -21,6 +21,9 @@ from sava_ros.analysis.metrics import reduction, table_value
 from sava_ros.analysis.paper import TABLES
 from sava_ros.control.base import Case
 from sava_ros.control.registry import make_controller
+from sava_ros.errors import SavaError
+from sava_ros.estimation.kalman import EstimatorParams, KalmanEstimator
+from sava_ros.estimation.sensors import SensorModel
 from sava_ros.models.layout import ModelKind
 from sava_ros.sim.simulate import simulate, simulate_estimated
 
@@ -48,9 +51,12 @@ def estimator_rows(
     *,
     model: ModelKind = ModelKind.LUMPED,
     results: ExperimentResults | None = None,
+    road_leak_time: float | None = None,
 ) -> list[EstimatorRow]:
     """One row per table of :data:`ESTIMATOR_TABLES`; the passive and full-state runs are taken from
-    ``results`` (a ``sava reproduce`` grid of the same config) when given, else simulated."""
+    ``results`` (a ``sava reproduce`` grid of the same config) when given, else simulated.
+    ``road_leak_time`` overrides the filter's road leak (the sensitivity docs/estimation.md section 6
+    reports); None keeps the default filter."""
     cfg = ExperimentConfig() if config is None else config
     params = default_params(model)
     rows = []
@@ -63,7 +69,13 @@ def estimator_rows(
             passive = simulate(params, road, make_controller("passive", params, Case.PASSIVE), duration=duration)
             full = simulate(params, road, make_controller(PAPER_CONTROLLER, params, Case.BOTH), duration=duration)
         law = make_controller(PAPER_CONTROLLER, params, Case.BOTH)
-        est = simulate_estimated(params, road, law, duration=duration)
+        sensors = SensorModel(params)
+        tuning = EstimatorParams(sensors=sensors.sensors)
+        if road_leak_time is not None:
+            tuning = EstimatorParams(sensors=sensors.sensors, road_leak_time=road_leak_time)
+        est = simulate_estimated(
+            params, road, law, duration=duration, sensors=sensors, estimator=KalmanEstimator(params, tuning)
+        )
         base = table_value(passive, spec, cfg.metrics)
         rows.append(
             EstimatorRow(
@@ -95,6 +107,24 @@ def markdown(rows: list[EstimatorRow]) -> str:
     return "\n".join(out)
 
 
+def leak_markdown(scan: dict[float, list[EstimatorRow]]) -> str:
+    """Table 4 (white noise) against the filter's road leak: how much the law leans on the absolute
+    positions that no rig channel observes."""
+    out = [
+        "| road_leak_time [s] | Table 4 estimator peak / RMS [%] | difference to full state [points] "
+        "| x_a / x_s / x_u error |",
+        "|---|---|---|---|",
+    ]
+    for tau, rows in scan.items():
+        r = next(r for r in rows if r.table == 4)
+        e = r.error_rms_ratio
+        out.append(
+            f"| {tau:g} | {r.estimated[0]:.1f} / {r.estimated[1]:.1f} | {r.difference[0]:+.1f} / "
+            f"{r.difference[1]:+.1f} | {100 * e['x_a']:.0f} / {100 * e['x_s']:.0f} / {100 * e['x_u']:.0f} % |"
+        )
+    return "\n".join(out)
+
+
 def write_estimator(rows: list[EstimatorRow], out: Path) -> list[Path]:
     """estimator.md and estimator.json in a reproduction directory (results.json stays as it was)."""
     md, js = out / "estimator.md", out / "estimator.json"
@@ -118,8 +148,22 @@ def write_estimator(rows: list[EstimatorRow], out: Path) -> list[Path]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sava_ros.analysis.estimation", description=__doc__)
     ap.add_argument("--quick", action="store_true", help="20 s white-noise record instead of 120 s")
+    ap.add_argument(
+        "--road-leak-time",
+        type=float,
+        nargs="+",
+        metavar="S",
+        help="instead of the tables: Table 4 for each of these filter road leaks [s] (the sensitivity table)",
+    )
     args = ap.parse_args(argv)
     cfg = ExperimentConfig.quick() if args.quick else ExperimentConfig()
+    if args.road_leak_time:
+        try:
+            scan = {tau: estimator_rows(cfg, road_leak_time=tau) for tau in args.road_leak_time}
+        except SavaError as err:
+            ap.error(str(err))
+        sys.stdout.write(leak_markdown(scan) + "\n")
+        return 0
     sys.stdout.write(markdown(estimator_rows(cfg)) + "\n")
     return 0
 

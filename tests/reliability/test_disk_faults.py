@@ -31,14 +31,12 @@ EXIT_SAVA_ERROR = 2
 RUN_S = 120.0
 
 
-def start_recorder(bag: Path, log_dir: Path, fsize: int | None) -> subprocess.Popen[str]:
-    """The recorder as its own process, with RLIMIT_FSIZE ``fsize`` (Python already ignores SIGXFSZ, and an
-    ignored signal stays ignored across exec, so a write past the limit fails with EFBIG)."""
+def start_recorder(bag: Path, log_dir: Path) -> subprocess.Popen[str]:
+    """The recorder as its own process, ignoring SIGXFSZ (an ignored signal stays ignored across exec), so
+    a write past a file-size limit set later fails with EFBIG instead of killing it."""
 
     def limit() -> None:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        if fsize is not None:
-            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
 
     env = {**os.environ, "ROS_LOG_DIR": str(log_dir), "PYTHONUNBUFFERED": "1"}  # logs: not under the limit's bag
     return subprocess.Popen(
@@ -55,8 +53,12 @@ def start_recorder(bag: Path, log_dir: Path, fsize: int | None) -> subprocess.Po
 def record_until_the_disk_fails(
     bag: Path, tmp_path: Path, launch: Callable[..., Launcher], fsize: int | None
 ) -> tuple[int, str, float]:
-    """Run the realtime graph into a recorder that hits the disk fault; (exit code, output, seconds)."""
-    rec = start_recorder(bag, tmp_path / "logs", fsize)
+    """Run the realtime graph into a recorder that hits the disk fault; (exit code, output, seconds).
+
+    A file-size limit ``fsize`` is set (``prlimit``) only once the bag holds states: set at the start, it
+    would also bound DDS's shared-memory segments, and on a slow start the road's look-ahead alone could
+    fill it before the first state (both seen: a bag of road samples only)."""
+    rec = start_recorder(bag, tmp_path / "logs")
     try:
         specs: list[NodeSpec] = [
             road_spec(RUN_S),
@@ -65,6 +67,8 @@ def record_until_the_disk_fails(
         ]
         graph = launch(specs)
         t0 = time.monotonic()
+        if fsize is not None:
+            limit_when_recording(rec, bag, fsize)
         try:
             out, _ = rec.communicate(timeout=RECORDER_GIVES_UP_S)
         except subprocess.TimeoutExpired:
@@ -76,6 +80,19 @@ def record_until_the_disk_fails(
         if rec.poll() is None:
             os.killpg(rec.pid, signal.SIGKILL)
             rec.wait(timeout=10.0)
+
+
+def limit_when_recording(rec: subprocess.Popen[str], bag: Path, fsize: int) -> None:
+    """Set the recorder's RLIMIT_FSIZE to the bag file's size plus ``fsize`` once it holds states."""
+    deadline = time.monotonic() + RECORDER_GIVES_UP_S
+    while time.monotonic() < deadline and rec.poll() is None:
+        files = sorted(bag.glob("*.mcap"))
+        if files and topic_counts(bag, strict=False).get("/sava/state", 0) > 0:
+            size = files[0].stat().st_size + fsize
+            resource.prlimit(rec.pid, resource.RLIMIT_FSIZE, (size, size))
+            return
+        time.sleep(0.5)
+    pytest.fail("the recorder wrote no state within the time allowed (the graph did not start)")
 
 
 def check_failed_recording(bag: Path, code: int, out: str, cause: str) -> None:

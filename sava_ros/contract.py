@@ -149,6 +149,12 @@ def input_qos(topic: Topic, *, realtime: bool, keep: int = 1) -> QosSpec:
     return dataclasses.replace(topic.qos, history="keep_last", depth=keep) if realtime else topic.qos
 
 
+def recorder_qos(qos: QosSpec) -> QosSpec:
+    """What a listener that must keep up with everything (the recorder, the live view) subscribes with: the
+    topic's QoS with a reader queue at least ``RECORDER_DEPTH`` deep."""
+    return dataclasses.replace(qos, history="keep_last", depth=max(qos.depth, RECORDER_DEPTH))
+
+
 ALL_TOPICS: tuple[Topic, ...] = (ROAD, STATE, STATE_ESTIMATE, VALVE_CMD, CLOCK, DIAGNOSTICS, ESTOP)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in ALL_TOPICS}
 

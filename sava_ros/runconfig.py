@@ -12,7 +12,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import Enum
 
-from sava_ros.contract import CHANNELS, STATE, STATE_ESTIMATE, Mode
+from sava_ros.contract import ALL_TOPICS, CHANNELS, STATE, STATE_ESTIMATE, TOPICS_BY_NAME, Mode
 from sava_ros.errors import ParameterError
 from sava_ros.estimation.kalman import EstimatorParams
 from sava_ros.models.params import Validated, param_field
@@ -354,6 +354,61 @@ class EstimatorRunConfig(NodeRunConfig):
 
 
 @dataclass(frozen=True)
+class FoxgloveRunConfig(NodeRunConfig):
+    """``sava-foxglove``: where its Foxglove WebSocket server listens and what it serves (docs/observability.md)."""
+
+    host: str = field(
+        default="127.0.0.1",
+        metadata={
+            "unit": "-",
+            "doc": "address the Foxglove WebSocket server binds to (0.0.0.0: every interface; the server has no "
+            "authentication, so only on a trusted network)",
+            "source": "-",
+        },
+    )
+    port: int = param_field(
+        8765, "-", "TCP port of the server (0: any free port, logged at start)", ge=0, le=65535, source="-"
+    )
+    topics: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "unit": "-",
+            "doc": "contract topics to serve (empty: every topic of the contract: "
+            + ", ".join(t.name for t in ALL_TOPICS)
+            + ")",
+            "source": "-",
+        },
+    )
+    backlog: int = param_field(
+        1024,
+        "-",
+        "messages queued per client (the SDK's message_backlog_size): a client that reads slower loses the "
+        "oldest queued messages, and one whose control queue fills is disconnected; the graph never waits",
+        ge=1,
+        source="-",
+    )
+
+    def _check(self) -> None:
+        if not self.host:
+            raise ParameterError("host", "must name an address to bind to, e.g. 127.0.0.1")
+        unknown = [t for t in self.topics if t not in TOPICS_BY_NAME]
+        if unknown:
+            raise ParameterError(
+                "topics", f"{unknown[0]!r} is not a topic of the contract; valid: {', '.join(TOPICS_BY_NAME)}"
+            )
+
+    @property
+    def served_topics(self) -> tuple[str, ...]:
+        """The topics served: ``topics``, or every topic of the contract."""
+        return self.topics or tuple(t.name for t in ALL_TOPICS)
+
+    def url(self, port: int | None = None) -> str:
+        """The ``ws://`` address a Foxglove client opens (``port``: the one bound, when ``port`` was 0)."""
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"ws://{host}:{self.port if port is None else port}"
+
+
+@dataclass(frozen=True)
 class ParameterRow:
     """One ROS parameter as the docs and ``--help`` show it."""
 
@@ -399,6 +454,7 @@ def node_parameter_classes() -> dict[str, tuple[tuple[type, str], ...]]:
         "sava_road": ((RoadRunConfig, ""),),
         "sava_recorder": ((RecorderRunConfig, ""),),
         "sava_estimator": ((EstimatorRunConfig, ""), (PlantParams, "")),
+        "sava_foxglove": ((FoxgloveRunConfig, ""),),
         "sava_valve_driver": (
             (DriverRunConfig, ""),
             (SerialOptions, "serial."),

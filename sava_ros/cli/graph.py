@@ -18,6 +18,7 @@ from sava_ros.runconfig import (
     ControllerRunConfig,
     DriverRunConfig,
     EstimatorRunConfig,
+    FoxgloveRunConfig,
     PlantRunConfig,
     RecorderRunConfig,
     RoadRunConfig,
@@ -49,6 +50,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--bag", type=Path, default=None, help="record every topic into this bag directory")
     p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
+    p.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=DEFAULT_FOXGLOVE,
+        default=None,
+        metavar="HOST:PORT",
+        help=f"serve every topic live to the Foxglove app (sava-foxglove) on HOST:PORT (default {DEFAULT_FOXGLOVE}); "
+        "open ws://HOST:PORT in Foxglove with config/foxglove_layout.json (docs/observability.md)",
+    )
     p.add_argument("--single-process", action="store_true", help="run all nodes in one process (one runtime)")
     p.add_argument(
         "--rt",
@@ -70,6 +80,26 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the steps under an accepted command, or steps on a stale road); default: exit 3",
     )
     p.set_defaults(func=run)
+
+
+#: Where ``--foxglove`` without a value serves: the Foxglove app's default WebSocket address.
+DEFAULT_FOXGLOVE = f"{FoxgloveRunConfig.host}:{FoxgloveRunConfig.port}"
+
+
+def foxglove_from_arg(value: str | None) -> FoxgloveRunConfig | None:
+    """``--foxglove HOST:PORT`` (or ``PORT``, or ``[v6addr]:PORT``) as the node's run options."""
+    if value is None:
+        return None
+    host, sep, port = value.rpartition(":")
+    if not sep:
+        host, port = FoxgloveRunConfig.host, value
+    try:
+        number = int(port)
+    except ValueError:
+        number = -1
+    if not 0 <= number <= 65535:
+        raise SavaError(f"--foxglove {value}: give HOST:PORT, a port of 0-65535, e.g. --foxglove {DEFAULT_FOXGLOVE}")
+    return FoxgloveRunConfig(host=host.strip("[]") or FoxgloveRunConfig.host, port=number)
 
 
 def config_from_args(args: argparse.Namespace) -> GraphConfig:
@@ -110,6 +140,7 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
         ),
         recorder=recorder,
         rig=rig_cfg,
+        foxglove=foxglove_from_arg(getattr(args, "foxglove", None)),
     )
     return with_rt_preset(cfg) if args.rt else cfg
 
@@ -166,6 +197,13 @@ def run(args: argparse.Namespace) -> int:
             args.bag.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
+    if cfg.foxglove is not None:
+        print(
+            f"Foxglove live view: open {cfg.foxglove.url()} in the Foxglove app (Open connection -> Foxglove "
+            "WebSocket), layout config/foxglove_layout.json",
+            file=sys.stderr,
+            flush=True,
+        )
     sink = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = run_graph(cfg, sink=sink, single_process=args.single_process)
     print(format_summary(result))

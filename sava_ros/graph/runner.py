@@ -12,13 +12,19 @@ With a :class:`RigConfig` (``sava graph --rig sim``) the plant is not started: `
 ``sim`` backend with its sensor model stands in for the rig, ``sava-estimator`` completes its state and the
 controller reads ``/sava/state_estimate``; the driver ends the run after ``duration`` of simulated rig time.
 That graph runs realtime only (the driver ticks on the wall clock; it has no lockstep protocol).
+
+With a :class:`~sava_ros.runconfig.FoxgloveRunConfig` (``sava graph --foxglove``) ``sava-foxglove`` serves
+every topic live to the Foxglove app, always as a process of its own (with ``single_process`` too: a viewer
+must not share the control loop's runtime); nothing in the graph waits for it or for its clients.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import os
+import socket
 import sys
 import tempfile
 from collections.abc import Callable, Mapping
@@ -39,6 +45,7 @@ from sava_ros.runconfig import (
     ControllerRunConfig,
     DriverRunConfig,
     EstimatorRunConfig,
+    FoxgloveRunConfig,
     PlantRunConfig,
     RealtimeOptions,
     RecorderRunConfig,
@@ -54,6 +61,7 @@ NODE_NAMES = {
     "recorder": "sava_recorder",
     "valve_driver": "sava_valve_driver",
     "estimator": "sava_estimator",
+    "foxglove": "sava_foxglove",
 }
 MODULES = {k: f"sava_ros.nodes.{k}" for k in NODE_NAMES}
 #: Lockstep: wall time allowed per simulated second on top of the start-up allowance (a slow machine
@@ -81,6 +89,7 @@ class GraphConfig:
     road: RoadRunConfig
     recorder: RecorderRunConfig | None = None  # None: no bag
     rig: RigConfig | None = None  # None: the plant node; else driver (sim backend) + estimator, no plant
+    foxglove: FoxgloveRunConfig | None = None  # None: no live view
 
     def __post_init__(self) -> None:
         if self.rig is not None and self.mode is not Mode.REALTIME:
@@ -199,6 +208,7 @@ def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
         controller=rt(cfg.controller, loop_cpu, 79),
         road=rt(cfg.road, side_cpu, 70),
         recorder=rt(cfg.recorder, side_cpu, 0) if cfg.recorder is not None else None,
+        foxglove=rt(cfg.foxglove, side_cpu, 0) if cfg.foxglove is not None else None,
     )
 
 
@@ -226,10 +236,13 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
     ``summary_dir``, where each node writes its run summary)."""
     doc: dict[str, Any] = {"/**": {"ros__parameters": {**_flat(cfg.params)}}}
     plant, controller, road = cfg.plant, cfg.controller, cfg.road
-    if cfg.recorder is not None:  # nothing starts before the recorder listens too, so the bag misses nothing
-        plant = dataclasses.replace(plant, min_state_subscribers=max(plant.min_state_subscribers, 2))
-        controller = dataclasses.replace(controller, min_subscribers=max(controller.min_subscribers, 2))
-        road = dataclasses.replace(road, min_subscribers=max(road.min_subscribers, 2))
+    # nothing starts before the recorder and the live view listen too, so the bag and the view miss nothing
+    # (only the start waits for them: a listener that dies later holds nobody)
+    subs = 1 + (cfg.recorder is not None) + (cfg.foxglove is not None)
+    if subs > 1:
+        plant = dataclasses.replace(plant, min_state_subscribers=max(plant.min_state_subscribers, subs))
+        controller = dataclasses.replace(controller, min_subscribers=max(controller.min_subscribers, subs))
+        road = dataclasses.replace(road, min_subscribers=max(road.min_subscribers, subs))
     sections: dict[str, Any] = {"plant": plant, "controller": controller, "road": road}
     if cfg.rig is not None:
         del sections["plant"]
@@ -238,11 +251,10 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
             controller, state_topic=STATE_ESTIMATE.name, min_subscribers=controller.min_subscribers
         )
         del sections["road"]  # the simulated rig carries its own road (SimOptions.road): see node_order
-        sections["estimator"] = dataclasses.replace(  # the controller and the recorder hear every estimate
-            cfg.rig.estimator, min_subscribers=max(cfg.rig.estimator.min_subscribers, 2 if cfg.recorder else 1)
+        sections["estimator"] = dataclasses.replace(  # the controller, recorder and view hear every estimate
+            cfg.rig.estimator, min_subscribers=max(cfg.rig.estimator.min_subscribers, subs)
         )
-        # the estimator and the recorder hear the rig's first sample
-        subs = 2 if cfg.recorder is not None else 1
+        # the estimator, the recorder and the view hear the rig's first sample
         sections["valve_driver"] = dataclasses.replace(
             cfg.rig.driver, min_state_subscribers=max(cfg.rig.driver.min_state_subscribers, subs)
         )
@@ -251,6 +263,8 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
         if not recorder.run_info:  # every bag the runner records carries its run's description
             recorder = dataclasses.replace(recorder, run_info=cfg.run_info().to_json())
         sections["recorder"] = recorder
+    if cfg.foxglove is not None:
+        sections["foxglove"] = cfg.foxglove
     for key, run in sections.items():
         if summary_dir is not None:
             run = dataclasses.replace(run, summary_path=str(summary_dir / f"{key}.json"))
@@ -287,13 +301,35 @@ def read_summaries(summary_dir: Path, names: list[str]) -> dict[str, NodeSummary
 
 
 def node_order(cfg: GraphConfig) -> list[str]:
-    """Start order: the recorder first (so it misses nothing), the plant (or the rig's driver) last."""
-    first = ["recorder"] if cfg.recorder is not None else []
+    """Start order: the live view and the recorder first (so they miss nothing), the plant (or the rig's
+    driver) last."""
+    first = ["foxglove"] if cfg.foxglove is not None else []
+    first += ["recorder"] if cfg.recorder is not None else []
     if cfg.rig is not None:
         # no road node: the sim backend steps its own road with the rig, and a road node on the wall clock
         # would record a second road, out of step with it, for a CPU the 1 kHz loop needs
         return [*first, "controller", "estimator", "valve_driver"]
     return [*first, "road", "controller", "plant"]
+
+
+def check_port_free(host: str, port: int) -> None:
+    """GraphError (one line) when ``host:port`` cannot be bound, before any node starts: a taken port would
+    otherwise end the live view's node only after the graph is up."""
+    if port == 0:
+        return
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds: TIME_WAIT is free
+        try:
+            sock.bind((host, port))
+        except OSError as err:
+            why = (
+                "the port is in use (another sava-foxglove or Foxglove bridge?): stop it or choose another "
+                "port (sava graph --foxglove HOST:PORT, sava-foxglove -p port:=N)"
+                if err.errno == errno.EADDRINUSE
+                else f"{err.strerror}: give an address of this machine, e.g. 127.0.0.1"
+            )
+            raise GraphError(f"cannot serve Foxglove on {host}:{port}: {why}") from err
 
 
 def _ender(cfg: GraphConfig) -> str:
@@ -313,6 +349,8 @@ def run_graph(
         raise GraphError(f"bag directory {cfg.recorder.path} exists and is not empty; choose a new --bag name")
     if cfg.rig is not None and single_process:
         raise GraphError("--rig sim runs as separate processes only; drop --single-process")
+    if cfg.foxglove is not None:
+        check_port_free(cfg.foxglove.host, cfg.foxglove.port)
     duration = cfg.rig.driver.duration if cfg.rig is not None else cfg.plant.duration
     timeout = START_ALLOWANCE_S + (LOCKSTEP_WALL_PER_SIM_S if cfg.mode is Mode.LOCKSTEP else 1.5) * duration
     with tempfile.TemporaryDirectory(prefix="sava_graph_") as tmp, allocate_domain() as lease:
@@ -320,8 +358,11 @@ def run_graph(
         params_file = write_params_file(cfg, summary_dir / "params.yaml", summary_dir)
         child_env = lease.env(env)
         if single_process:
-            argv = (sys.executable, "-m", "sava_ros.nodes.graph", str(params_file), *node_order(cfg))
+            composed = [k for k in node_order(cfg) if k != "foxglove"]
+            argv = (sys.executable, "-m", "sava_ros.nodes.graph", str(params_file), *composed)
             specs = [NodeSpec("graph", argv, finishes=True)]
+            if cfg.foxglove is not None:
+                specs.insert(0, NodeSpec("foxglove", node_argv(MODULES["foxglove"], params_files=[params_file])))
         else:
             specs = [
                 NodeSpec(k, node_argv(MODULES[k], params_files=[params_file]), finishes=(k == _ender(cfg)))

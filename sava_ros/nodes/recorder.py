@@ -11,14 +11,13 @@ metadata.yaml.
 
 from __future__ import annotations
 
-import dataclasses
 import re
 import sys
 from typing import Any
 
 from sava_ros.bag import BagWriter
 from sava_ros.bag.errors import BagSchemaError, BagWriteError
-from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec
+from sava_ros.contract import ALL_TOPICS, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec, recorder_qos
 from sava_ros.nodes.runtime import LoopNode, main_for, message_class
 from sava_ros.runconfig import RecorderRunConfig, node_parameter_classes
 
@@ -81,8 +80,7 @@ class RecorderNode(LoopNode):
             self.counts[topic] += 1
             self.total += 1
 
-        deep = dataclasses.replace(qos, history="keep_last", depth=max(qos.depth, RECORDER_DEPTH))
-        self.add_input(name, on_message, qos=deep, msg_type=cls)
+        self.add_input(name, on_message, qos=recorder_qos(qos), msg_type=cls)
 
     def _discover(self) -> None:
         for name, types in self.get_topic_names_and_types():

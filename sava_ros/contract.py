@@ -131,6 +131,9 @@ DIAGNOSTICS = Topic(
     "-",
     "rates, deadline misses, latency, rejected commands, watchdog state",
 )
+#: The plant's DiagnosticStatus name on /diagnostics (its values: ``PlantSummary.diagnostics()``); the
+#: Foxglove layout plots its latency and guard state by this name.
+PLANT_STATUS = "sava/plant"
 ESTOP = Topic(
     "/sava/estop",
     "std_msgs/msg/Bool",

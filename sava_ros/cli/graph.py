@@ -11,7 +11,7 @@ from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
-from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, run_graph, with_rt_preset
+from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, check_port_free, run_graph, with_rt_preset
 from sava_ros.hardware.options import SimOptions
 from sava_ros.road import make_road
 from sava_ros.runconfig import (
@@ -198,6 +198,7 @@ def run(args: argparse.Namespace) -> int:
         except OSError as err:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
     if cfg.foxglove is not None:
+        check_port_free(cfg.foxglove.host, cfg.foxglove.port)  # before it tells anyone to connect
         print(
             f"Foxglove live view: open {cfg.foxglove.url()} in the Foxglove app (Open connection -> Foxglove "
             "WebSocket), layout config/foxglove_layout.json",

@@ -19,6 +19,7 @@ from sava_ros.contract import (
     CLOCK_EVERY,
     DIAGNOSTICS,
     ESTOP,
+    PLANT_STATUS,
     ROAD,
     ROAD_ENTRY,
     STATE,
@@ -245,7 +246,7 @@ class PlantNode(LoopNode):
 
     def _publish_diagnostics(self) -> None:
         level, message, values = self._report()
-        self.diag_pub.publish(diagnostics(time.time_ns(), "sava/plant", level, message, values))
+        self.diag_pub.publish(diagnostics(time.time_ns(), PLANT_STATUS, level, message, values))
 
     def _end(self) -> None:
         self._finished = time.monotonic()

@@ -11,7 +11,11 @@ Cases (all with the recorder, as a user runs the graph):
 - realtime at 500 Hz, 1 kHz and 2 kHz for ``--rt-duration`` s with the ``--rt`` hygiene preset (and 1 kHz
   without it): state-to-command latency p50/p99 (the command's receive time minus the answered state's
   stamp), the share of periods whose command had not arrived by the next tick, deadline misses, the
-  plant's tick lateness p99, messages sent but missing from the bag, and each node's CPU per period.
+  plant's tick lateness p99, messages sent but missing from the bag, and each node's CPU per period;
+- the live view's cost: the lockstep (separate processes) and the realtime 1 kHz ``--rt`` runs again with
+  ``sava-foxglove`` running and one Foxglove WebSocket client (tests/foxglove_client.py) subscribed to every
+  topic and reading everything, each printed with its ratio to the same run without them (measured above,
+  in the same invocation), and the share of the served messages the client received.
 
 Run on a quiet machine (check ``uptime`` first; the load is printed):
     .venv/bin/python benchmarks/bench_graph.py [--duration 10] [--rt-duration 60] [--rates 500 1000 2000]
@@ -26,6 +30,7 @@ import statistics
 import struct
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -33,7 +38,16 @@ from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.launcher import Launcher, NodeSpec
 from sava_ros.graph.runner import GraphConfig, GraphRun, run_graph, with_rt_preset
 from sava_ros.models.params import PlantParams
-from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
+from sava_ros.runconfig import (
+    ControllerRunConfig,
+    FoxgloveRunConfig,
+    PlantRunConfig,
+    RecorderRunConfig,
+    RoadRunConfig,
+)
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' Foxglove protocol client
+from tests.foxglove_client import FoxgloveClient, free_port
 
 ROUNDS = 3000
 N_ENTRIES = 13
@@ -198,6 +212,31 @@ def config(mode: str, duration: float, rate_hz: float, bag: Path) -> GraphConfig
     )
 
 
+def with_live_view(cfg: GraphConfig) -> tuple[GraphRun, float]:
+    """Run ``cfg`` with ``sava-foxglove`` and one client that subscribes to every topic and reads everything;
+    (the run, the share of the messages the node served that the client received)."""
+    live = dataclasses.replace(cfg, foxglove=FoxgloveRunConfig(port=free_port()))
+    assert live.foxglove is not None
+    got: dict[str, int] = {}
+
+    def client() -> None:  # connects as soon as the server is up (the graph waits for the node, not for it)
+        c = FoxgloveClient.open(live.foxglove.url(), timeout=120.0, retry_s=0.005, keep=False)
+        try:
+            c.wait_for(lambda: len(c.channels) >= len(live.foxglove.served_topics), 30.0)
+            c.subscribe(sorted(c.channels))
+            c.read_until_closed()
+            got.update(c.counts)
+        finally:
+            c.close()
+
+    thread = threading.Thread(target=client, daemon=True)
+    thread.start()
+    run = run_graph(live, sink=lambda _line: None)
+    thread.join(timeout=60.0)
+    served = sum(run.nodes["foxglove"].taken.values())
+    return run, sum(got.values()) / max(1, served)
+
+
 def cpu_text(run: GraphRun) -> str:
     return ", ".join(f"{k} {v:.0f}" for k, v in run.cpu_per_period_us().items())
 
@@ -238,9 +277,10 @@ def main() -> int:
     print(
         f"  {'sum':46s} {total:7.1f}  (+ the bare round trip p50 {p50:.0f} us = {total + p50:.0f} us: a step's floor)"
     )
+    without: dict[str, GraphRun] = {}
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for label, single in (("lockstep, separate processes", False), ("lockstep, composed (one process)", True)):
-            run = run_graph(
+            run = without[label] = run_graph(
                 config("lockstep", args.duration, 1000.0, Path(tmp) / label.split()[1]),
                 sink=quiet,
                 single_process=single,
@@ -256,6 +296,8 @@ def main() -> int:
         for hz, hygiene in cases:
             cfg = config("realtime", args.rt_duration, hz, Path(tmp) / f"rt_{hz:g}_{hygiene}")
             run = run_graph(with_rt_preset(cfg) if hygiene else cfg, sink=quiet)
+            if hz == 1000.0 and hygiene:
+                without["realtime 1 kHz --rt"] = run
             s = run.plant
             tick = run.nodes["plant"].tick or {}
             print(
@@ -268,6 +310,28 @@ def main() -> int:
                 f"{sum(run.unrecorded().values())}; CPU/period us: {cpu_text(run)}; "
                 f"hygiene: {run.nodes['plant'].runtime.get('rt_applied')}"
             )
+        print("live view: sava-foxglove + one Foxglove client reading every topic, vs the same run above without:")
+        base = without["lockstep, separate processes"].plant
+        run, share = with_live_view(config("lockstep", args.duration, 1000.0, Path(tmp) / "lockstep_foxglove"))
+        s = run.plant
+        print(
+            f"  lockstep, separate processes: {s.steps_per_s:8,.0f} steps/s = {s.steps_per_s / base.steps_per_s:.2f} x "
+            f"without; round trip p50 {1e3 * s.latency_p50_ms:.0f} us "
+            f"({s.latency_p50_ms / base.latency_p50_ms:.2f} x); "
+            f"client received {100 * share:.1f} % of the served messages; CPU/period us: {cpu_text(run)}"
+        )
+        base = without["realtime 1 kHz --rt"].plant
+        cfg = with_rt_preset(config("realtime", args.rt_duration, 1000.0, Path(tmp) / "rt_foxglove"))
+        run, share = with_live_view(cfg)
+        s = run.plant
+        print(
+            f"  realtime 1000 Hz --rt: latency p50 {1e3 * s.latency_p50_ms:.0f} us "
+            f"({s.latency_p50_ms / base.latency_p50_ms:.2f} x without) p99 {1e3 * s.latency_p99_ms:.0f} us "
+            f"({s.latency_p99_ms / base.latency_p99_ms:.2f} x); periods without a command "
+            f"{100 * s.period_without_command_rate:.3f} % (without: {100 * base.period_without_command_rate:.3f} %); "
+            f"deadline misses {s.deadline_misses} (without: {base.deadline_misses}); client received "
+            f"{100 * share:.1f} % of the served messages; CPU/period us: {cpu_text(run)}"
+        )
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
     return 0
 

@@ -49,6 +49,13 @@ class MessageData:
     payload: bytes
 
 
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now (for a server the caller starts next)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
 def parse_message_data(frame: bytes) -> MessageData | None:
     """A Message Data frame, or None for another binary opcode (time, service response, ...)."""
     if len(frame) < _MESSAGE_HEADER.size or frame[0] != OP_MESSAGE_DATA:
@@ -65,10 +72,14 @@ class FoxgloveClient:
     server_info: dict[str, Any]
     channels: dict[str, AdvertisedChannel] = field(default_factory=dict)  # by topic
     subscriptions: dict[int, str] = field(default_factory=dict)  # subscription id -> topic
-    received: dict[str, list[MessageData]] = field(default_factory=dict)
+    received: dict[str, list[MessageData]] = field(default_factory=dict)  # per topic (when ``keep``)
+    counts: dict[str, int] = field(default_factory=dict)  # messages received per topic
+    keep: bool = True  # False: count the messages only (a long benchmark run)
 
     @classmethod
-    def open(cls, url: str, *, timeout: float = 60.0, receive_buffer: int | None = None, **kw: Any) -> FoxgloveClient:
+    def open(
+        cls, url: str, *, timeout: float = 60.0, receive_buffer: int | None = None, retry_s: float = 0.1, **kw: Any
+    ) -> FoxgloveClient:
         """Connect to ``url`` (``ws://host:port``), retrying until ``timeout`` while the server starts; a
         ``receive_buffer`` [bytes] shrinks the socket's receive buffer (a client that reads slowly fills it
         at once). Reads the ``serverInfo`` op."""
@@ -85,7 +96,7 @@ class FoxgloveClient:
                 sock.close()
                 if time.monotonic() > deadline:
                     raise
-                time.sleep(0.1)
+                time.sleep(retry_s)
         conn = connect(url, sock=sock, subprotocols=list(SUBPROTOCOLS), open_timeout=timeout, **kw)  # type: ignore[arg-type]
         ws = conn.__enter__()  # the connection itself, kept open beyond a with block; close() closes it
         assert ws.subprotocol in SUBPROTOCOLS, ws.subprotocol
@@ -112,7 +123,10 @@ class FoxgloveClient:
             return None
         msg = parse_message_data(frame)
         if msg is not None and msg.subscription_id in self.subscriptions:
-            self.received.setdefault(self.subscriptions[msg.subscription_id], []).append(msg)
+            topic = self.subscriptions[msg.subscription_id]
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+            if self.keep:
+                self.received.setdefault(topic, []).append(msg)
         return msg
 
     def poll(self, timeout: float) -> bool:

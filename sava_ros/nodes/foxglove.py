@@ -54,7 +54,8 @@ class FoxgloveNode(LoopNode):
         _, self.cfg = self.configure(FoxgloveRunConfig, plant=False)
         self.fg_context = foxglove.Context()
         self.watch = _Clients()
-        self.server = start_server(self.cfg, self.fg_context, self.watch)
+        self.server: Any = None
+        check_port_free(self.cfg.host, self.cfg.port)  # the clear reason, before anything is set up
         self.channels: dict[str, foxglove.Channel] = {}
         for name in self.cfg.served_topics:
             topic = TOPICS_BY_NAME[name]
@@ -65,6 +66,9 @@ class FoxgloveNode(LoopNode):
                 log(data, info["received_timestamp"], None)
 
             self.add_input(topic, forward, qos=recorder_qos(topic.qos))
+        # the channels exist before the server: a client's first advertisement lists them all (a channel
+        # added while a client subscribes can be refused by the SDK as unknown)
+        self.server = start_server(self.cfg, self.fg_context, self.watch)
         self.url = self.cfg.url(self.server.port)
         self.get_logger().info(f"Foxglove WebSocket server at {self.url}: {len(self.channels)} topics")
 
@@ -80,7 +84,7 @@ class FoxgloveNode(LoopNode):
         """Stop the server (its clients see the connection close); later calls do nothing."""
         if self.server is not None:
             self.server.stop()
-            self.server = None  # type: ignore[assignment]
+            self.server = None
 
 
 def channel_for(topic: Topic, context: foxglove.Context) -> foxglove.Channel:
@@ -97,8 +101,7 @@ def channel_for(topic: Topic, context: foxglove.Context) -> foxglove.Channel:
 def start_server(cfg: FoxgloveRunConfig, context: foxglove.Context, listener: ServerListener) -> Any:
     """The SDK's WebSocket server on ``cfg.host:cfg.port``; a GraphError (one line, exit 2) when the address
     cannot be bound (the port is in use, the host is not an address of this machine)."""
-    check_port_free(cfg.host, cfg.port)  # the clear reason; the SDK's own error covers a race after it
-    try:
+    try:  # the SDK's own error: a port taken since check_port_free
         return foxglove.start_server(
             name="sava_ros",
             host=cfg.host,

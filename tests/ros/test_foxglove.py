@@ -1,10 +1,14 @@
 """``sava graph --foxglove``: a Foxglove WebSocket client (tests/foxglove_client.py, written from the protocol
-spec) connected to the live graph receives what the bag records, byte for byte, and a client that stops
-reading does not slow the graph: its messages are dropped, the control loop keeps its rate."""
+spec) connected to the live graph receives what the bag records, byte for byte; a client that stops reading
+does not slow the graph (lockstep, exact counts: every period answered and recorded, the viewer took every
+message); past the socket buffers the server drops the oldest messages for such a client; the node refuses a
+port in use and an unknown topic in one line."""
 
 from __future__ import annotations
 
+import os
 import socket
+import subprocess
 import threading
 from pathlib import Path
 from typing import Any
@@ -14,6 +18,7 @@ import pytest
 
 from sava_ros.bag import Bag, BagMessage, open_bag
 from sava_ros.contract import ALL_TOPICS, STATE, VALVE_CMD, ns_from_stamp
+from sava_ros.graph.launcher import node_argv
 from sava_ros.graph.runner import GraphConfig, GraphRun, run_graph
 from sava_ros.models.params import PlantParams
 from sava_ros.runconfig import (
@@ -23,7 +28,7 @@ from sava_ros.runconfig import (
     RecorderRunConfig,
     RoadRunConfig,
 )
-from tests.foxglove_client import FoxgloveClient
+from tests.foxglove_client import FoxgloveClient, free_port
 
 pytestmark = pytest.mark.ros
 
@@ -32,20 +37,11 @@ RATE_HZ = 1000.0
 #: Messages the live client must have received per topic in a 3 s run at 1 kHz: it connects while the nodes
 #: start, so it may miss the first few hundred, never most of the run.
 MIN_LIVE = 300
-#: A control loop that kept its rate: share of the periods with a tick of their own (a loaded 2-core CI machine
-#: misses some deadlines with or without a viewer) and of the states answered by a command.
-MIN_RATE_SHARE = 0.9
 #: The stalled client's socket receive buffer [bytes]: small, so the server's queue for it fills in the run.
 STALLED_RCVBUF = 4096
 #: The drop test's volume: 100 000 messages of 400 bytes (40 MB), ten times what loopback TCP buffers hold.
 DROP_MESSAGES = 100_000
 DROP_PAYLOAD = 400
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def config(bag: Path, port: int, mode: str) -> GraphConfig:
@@ -155,7 +151,7 @@ def test_a_client_that_stops_reading_does_not_slow_the_graph(tmp_path: Path) -> 
         assert fox.taken[topic] == run.nodes[node].sent[topic], topic  # the viewer kept up with the graph
     # what the stalled client got once it read again: real messages, none invented (a short run fits in the
     # loopback socket buffers; the drop itself is the next test's)
-    got = sum(len(v) for v in client.received.values())
+    got = sum(client.counts.values())
     assert 0 < got <= sum(fox.taken.get(t, 0) for t in topics)
 
 
@@ -168,9 +164,9 @@ def test_the_server_drops_the_oldest_messages_for_a_client_that_does_not_read() 
     from sava_ros.nodes.foxglove import _Clients, channel_for, start_server
 
     context = foxglove.Context()
+    channel = channel_for(STATE, context)
     server = start_server(FoxgloveRunConfig(port=0, backlog=64), context, _Clients())
     try:
-        channel = channel_for(STATE, context)
         client = FoxgloveClient.open(f"ws://127.0.0.1:{server.port}", receive_buffer=STALLED_RCVBUF, max_queue=1)
         client.subscribe([STATE.name])
         assert client.wait_for(lambda: channel.has_sinks(), timeout=10.0)
@@ -185,3 +181,26 @@ def test_the_server_drops_the_oldest_messages_for_a_client_that_does_not_read() 
     got = [m.log_time_ns for m in client.received[STATE.name]]
     assert 0 < len(got) < sent / 4, len(got)
     assert got == sorted(got) and got[-1] == sent  # in order, and the newest arrived: the oldest were dropped
+
+
+@pytest.mark.parametrize(
+    ("params", "said"),
+    [({"port": "TAKEN"}, "the port is in use"), ({"topics": ["/sava/stat"]}, "not a topic of the contract")],
+)
+def test_the_node_refuses_a_port_in_use_and_an_unknown_topic_in_one_line(params: dict[str, Any], said: str) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        values = {k: (taken.getsockname()[1] if v == "TAKEN" else v) for k, v in params.items()}
+        proc = subprocess.run(
+            node_argv("sava_ros.nodes.foxglove", params=values),
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env=dict(os.environ),
+            check=False,
+        )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2 and "Traceback" not in out, out
+    errors = [ln for ln in out.splitlines() if "[ERROR]" in ln]
+    assert len(errors) == 1 and said in errors[0], out

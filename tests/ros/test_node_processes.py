@@ -257,7 +257,7 @@ def test_a_failed_release_exits_2_with_one_line() -> None:
     assert len(lines) == 1 and "[slow_release]: error: no room" in lines[0] and "sava bag repair" in lines[0], lines
 
 
-@pytest.mark.parametrize("module", ["plant", "controller", "road", "recorder", "valve_driver"])
+@pytest.mark.parametrize("module", ["plant", "controller", "road", "recorder", "valve_driver", "foxglove"])
 def test_every_node_command_answers_help_without_starting_ros(module: str) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", f"sava_ros.nodes.{module}", "--help"],

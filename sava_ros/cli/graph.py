@@ -199,9 +199,14 @@ def run(args: argparse.Namespace) -> int:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
     if cfg.foxglove is not None:
         check_port_free(cfg.foxglove.host, cfg.foxglove.port)  # before it tells anyone to connect
+        where = (
+            cfg.foxglove.url()
+            if cfg.foxglove.port
+            else f"{cfg.foxglove.url()} (a free port: see the sava_foxglove log)"
+        )
         print(
-            f"Foxglove live view: open {cfg.foxglove.url()} in the Foxglove app (Open connection -> Foxglove "
-            "WebSocket), layout config/foxglove_layout.json",
+            f"Foxglove live view: open {where} in the Foxglove app (Open connection -> Foxglove WebSocket), "
+            "layout config/foxglove_layout.json",
             file=sys.stderr,
             flush=True,
         )

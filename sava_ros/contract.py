@@ -131,6 +131,9 @@ DIAGNOSTICS = Topic(
     "-",
     "rates, deadline misses, latency, rejected commands, watchdog state",
 )
+#: The plant's DiagnosticStatus name on /diagnostics (its values: ``PlantSummary.diagnostics()``); the
+#: Foxglove layout plots its latency and guard state by this name.
+PLANT_STATUS = "sava/plant"
 ESTOP = Topic(
     "/sava/estop",
     "std_msgs/msg/Bool",
@@ -147,6 +150,12 @@ def input_qos(topic: Topic, *, realtime: bool, keep: int = 1) -> QosSpec:
     never works through a backlog of old states or commands (history is not part of QoS compatibility); a
     polled input that takes everything at each tick keeps a few periods (``keep`` > 1)."""
     return dataclasses.replace(topic.qos, history="keep_last", depth=keep) if realtime else topic.qos
+
+
+def recorder_qos(qos: QosSpec) -> QosSpec:
+    """What a listener that must keep up with everything (the recorder, the live view) subscribes with: the
+    topic's QoS with a reader queue at least ``RECORDER_DEPTH`` deep."""
+    return dataclasses.replace(qos, history="keep_last", depth=max(qos.depth, RECORDER_DEPTH))
 
 
 ALL_TOPICS: tuple[Topic, ...] = (ROAD, STATE, STATE_ESTIMATE, VALVE_CMD, CLOCK, DIAGNOSTICS, ESTOP)

@@ -271,7 +271,7 @@ class KalmanEstimator:
         self._patterns: dict[tuple[int, int, int], Pattern] = {}
         self._level_cache: dict[tuple[float, float], tuple[int, int]] = {}
         self._scale = self._prior_std()
-        self._health: dict[int, tuple[bool, str]] = {}
+        self._health: dict[tuple[int, int, int], tuple[bool, str]] = {}
         self._p = pack(params)
         self._iso = params.model is ModelKind.ISO
         self._buf = np.zeros(self.layout.size)
@@ -407,6 +407,7 @@ class KalmanEstimator:
         self._held: tuple[int, int] = self._passive_level  # areas over the period before the sample (latency)
         self._held_areas: tuple[float, float] = hyd.passive_areas(self.params)
         self._bits = self.expected_bits
+        self._missing_bits = self._gated_bits = 0  # of the last update: NaN channels, channels the gate dropped
 
     def levels_of(self, valve_areas: np.ndarray | tuple[float, float]) -> tuple[int, int]:
         """The area levels the propagated model uses for ``valve_areas`` (the passive ones if not following)."""
@@ -443,8 +444,9 @@ class KalmanEstimator:
             c.missed_periods += gap - 1
         self._t = t
         bits = _finite_bits(y, MEASURED_INDEX)
-        if bits != self.expected_bits:
-            c.missing_samples += (self.expected_bits & ~bits).bit_count()
+        missing = self.expected_bits & ~bits
+        if missing:
+            c.missing_samples += missing.bit_count()
         pat = self.pattern(bits, prop)
         self._advance(self._z, prop_areas, pat.Phi, self._zp)
         gated = _innovate(self._zp, y, MEASURED_INDEX, bits, pat.H, pat.S_diag, self._gate2, self._r)
@@ -462,6 +464,7 @@ class KalmanEstimator:
             std_src = pat.std_filtered
         c.updates += 1
         self._held, self._held_areas, self._bits = now, areas, bits
+        self._missing_bits, self._gated_bits = missing, gated
         if not self.health(bits)[0]:
             c.unhealthy_updates += 1
         x = self._x_template.copy()
@@ -483,24 +486,35 @@ class KalmanEstimator:
 
         Judged on the velocities and pressures: the absolute positions are pinned by the road leak, not by
         any sensor (their posterior/prior ratio is 0.8-0.96 whatever the channels), so they cannot decide.
+        The reason names the expected channels that were absent, apart: ``missing`` (NaN in the sample)
+        and ``gated`` (there, but dropped by the innovation gate as outliers); for explicit ``bits`` every
+        absent expected channel counts as missing.
         """
-        b = self._bits if bits is None else bits
-        if b not in self._health:
-            pat = self.pattern(b, self._passive_level)
-            ratio = pat.ratio if pat.solved else np.ones(self.m)
-            judged = [k for k, name in enumerate(self.layout.names[: self.n]) if not name.startswith("x_")]
-            worst = max(judged, key=lambda k: ratio[k])
-            name, r, limit = self.layout.names[worst], ratio[worst], self.options.health_ratio
-            missing = self.channel_names(self.expected_bits & ~b)
-            gone = f"channels missing: {', '.join(missing)}; " if missing else "all channels; "
-            if r > limit:
-                self._health[b] = (
-                    False,
-                    f"{gone}{name} is estimated no better than the model alone (posterior/prior std {r:.2f} > {limit})",
-                )
-            else:
-                self._health[b] = (True, f"{gone}worst state {name}: posterior/prior std {r:.2f} <= {limit}")
-        return self._health[b]
+        if bits is None:
+            b, missing, gated = self._bits, self._missing_bits, self._gated_bits
+        else:
+            b, missing, gated = bits, self.expected_bits & ~bits, 0
+        key = (b, missing, gated)
+        if key not in self._health:
+            ok, judgement = self._judge(b)
+            absent = [
+                f"{what}: {', '.join(self.channel_names(which))}"
+                for what, which in (("channels missing", missing), ("gated as outliers", gated))
+                if which
+            ]
+            self._health[key] = (ok, f"{'; '.join(absent) if absent else 'all channels'}; {judgement}")
+        return self._health[key]
+
+    def _judge(self, bits: int) -> tuple[bool, str]:
+        """(supported, which state decides) for the channels present in ``bits``."""
+        pat = self.pattern(bits, self._passive_level)
+        ratio = pat.ratio if pat.solved else np.ones(self.m)
+        judged = [k for k, name in enumerate(self.layout.names[: self.n]) if not name.startswith("x_")]
+        worst = max(judged, key=lambda k: ratio[k])
+        name, r, limit = self.layout.names[worst], ratio[worst], self.options.health_ratio
+        if r > limit:
+            return False, f"{name} is estimated no better than the model alone (posterior/prior std {r:.2f} > {limit})"
+        return True, f"worst state {name}: posterior/prior std {r:.2f} <= {limit}"
 
     @property
     def healthy(self) -> bool:

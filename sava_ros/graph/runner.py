@@ -183,7 +183,12 @@ def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
     this process may use and SCHED_FIFO (plant 80, controller 79); road (70) and recorder (no FIFO: its
     bursts must not starve anyone) get the first CPU; all lock their memory and freeze the garbage
     collector; the plant holds the CPUs out of idle states (``cpu_dma_latency`` 0) while it runs. On a single
-    CPU everyone shares it."""
+    CPU everyone shares it.
+
+    On a rig (``--rig``) the valve driver takes the plant's place (80, the loop CPU, ``cpu_dma_latency``)
+    and the estimator, the chain's middle, gets the first CPU at 79: driver + controller (~0.75 ms of CPU
+    per 1 ms period measured) and estimator (~0.35 ms) do not fit one CPU together, and on the first CPU
+    it still preempts the recorder. docs/estimation.md section 8."""
     cpus = sorted(os.sched_getaffinity(0))
     loop_cpu, side_cpu = (cpus[-1],), (cpus[0],)
 
@@ -193,12 +198,18 @@ def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
         )
         return dataclasses.replace(run, rt=opts)
 
+    rig = cfg.rig
+    if rig is not None:  # the driver is the rig's clock as the plant is the simulation's
+        rig = dataclasses.replace(
+            rig, driver=rt(rig.driver, loop_cpu, 80, latency=0), estimator=rt(rig.estimator, side_cpu, 79)
+        )
     return dataclasses.replace(
         cfg,
         plant=rt(cfg.plant, loop_cpu, 80, latency=0),  # one process holds the system-wide request
         controller=rt(cfg.controller, loop_cpu, 79),
         road=rt(cfg.road, side_cpu, 70),
         recorder=rt(cfg.recorder, side_cpu, 0) if cfg.recorder is not None else None,
+        rig=rig,
     )
 
 

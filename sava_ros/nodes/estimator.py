@@ -11,7 +11,7 @@ period ahead of the rig. While the
 channels left cannot support the estimate (the filter's health rule) nothing is published: the
 controller's state goes stale, it stops commanding, and the driver's watchdog sends the valves to the
 fail-safe opening, the existing path. /diagnostics says why (``reason``), with the innovation statistics,
-gated samples and missing channels. docs/estimation.md section 8.
+gated samples, missing channels and the estimate's standard deviation per state (``std_<state>``). docs/estimation.md section 8.
 """
 
 from __future__ import annotations
@@ -71,6 +71,10 @@ class EstimatorNode(LoopNode):
         self.cmd_codec = JointStateCodec(VALVE_ENTRIES, 2, 0, 0)
         self.held = HeldAreas(hyd.passive_areas(params), self.cfg.command_timeout)
         self.published = self.withheld = self.unreadable = 0
+        # the estimate's standard deviations (the filter's steady-state covariance of the last sample's channel
+        # pattern): /diagnostics std_<state>, as JointState has no field left for them
+        self.std = np.full(self.est.layout.size, np.nan)
+        self._std_keys = [(f"std_{name}", k) for k, name in enumerate(self.est.layout.names[: self.est.n])]
         self._was_healthy: bool | None = None
         rt = self.cfg.mode is Mode.REALTIME
         self.pub = self.add_publisher(STATE_ESTIMATE)
@@ -130,7 +134,7 @@ class EstimatorNode(LoopNode):
         y, stamp = got
         t = s_from_ns(stamp)
         t_filter = self.est.counters.updates * self._dt if self._count_clock else t
-        x, _std = self.est.update(t_filter, y, self.held.at(t))
+        x, self.std = self.est.update(t_filter, y, self.held.at(t))
         healthy, reason = self.est.health()
         if healthy != self._was_healthy:
             # two call sites: rclpy refuses to change the severity of one call site between calls
@@ -162,6 +166,7 @@ class EstimatorNode(LoopNode):
             "patterns_solved": c.patterns_solved,
             "stale_commands": self.held.stale,
             **{f"innovation_rms_{k}": v for k, v in c.normalised_innovation_rms().items()},
+            **{key: float(self.std[k]) for key, k in self._std_keys},
         }
 
     def _publish_diagnostics(self) -> None:

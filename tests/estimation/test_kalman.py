@@ -240,6 +240,47 @@ def test_health_rule_and_reason() -> None:
     assert not ok and "no better than the model alone" in reason and "dp_seat" in reason
 
 
+def test_reason_tells_gated_channels_from_missing_ones() -> None:
+    est = KalmanEstimator(PlantParams())
+    areas = (5e-6, 1e-5)
+    rest = np.zeros(len(CHANNELS))
+    for k in range(5):
+        est.update(k * 1e-3, rest, areas)
+    assert est.reason.startswith("all channels;"), est.reason
+    spike = rest.copy()
+    spike[CHANNELS.index("dp_suspension")] = 5e6  # a transducer glitch: there, but dropped by the gate
+    est.update(5e-3, spike, areas)
+    assert est.counters.outliers == 1 and est.counters.missing_samples == 0
+    assert est.reason.startswith("gated as outliers: dp_suspension; worst state"), est.reason
+    assert "missing" not in est.reason
+    hole = spike.copy()
+    hole[CHANNELS.index("acc_seat")] = np.nan  # and a channel that is not there at all
+    est.update(6e-3, hole, areas)
+    assert est.reason.startswith("channels missing: acc_seat; gated as outliers: dp_suspension;"), est.reason
+    est.update(7e-3, rest, areas)
+    assert est.reason.startswith("all channels;"), est.reason
+
+
+def test_std_is_the_steady_state_covariance_of_the_channels_used() -> None:
+    params = PlantParams()
+    est = KalmanEstimator(params)
+    n = est.n
+    accelerometers = ("acc_seat", "acc_sprung", "acc_unsprung")
+    _x, std_all = est.update(0.0, np.zeros(len(CHANNELS)), (5e-6, 1e-5))
+    y = np.zeros(len(CHANNELS))
+    y[[CHANNELS.index(c) for c in accelerometers]] = np.nan
+    _x, std_no_acc = est.update(1e-3, y, (5e-6, 1e-5))
+    # one sample of latency: the output is predicted a period ahead, so its std is the predicted covariance's
+    levels = est.levels_of((5e-6, 1e-5))
+    all_bits = est.expected_bits
+    no_acc = all_bits & ~sum(1 << MEASURED.index(c) for c in accelerometers)
+    np.testing.assert_array_equal(std_all[:n], est.pattern(all_bits, levels).std_predicted[:n])
+    np.testing.assert_array_equal(std_no_acc[:n], est.pattern(no_acc, levels).std_predicted[:n])
+    v_u = est.layout.names.index("v_u")
+    assert std_no_acc[v_u] > 1.2 * std_all[v_u]  # measured 1.31: the wheel's velocity needs its accelerometer
+    assert np.all(std_all[n:] == 0)  # the valve areas are the commanded ones
+
+
 def test_update_reports_unhealthy_when_channels_are_gone() -> None:
     params = PlantParams()
     est = KalmanEstimator(params)

@@ -10,7 +10,10 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from sava_ros.contract import DIAGNOSTICS, STATE, STATE_ESTIMATE, pack_state, state_names
+from sava_ros.contract import DIAGNOSTICS, STATE, STATE_ESTIMATE, JointArrays, pack_state, state_names
+from sava_ros.estimation.channels import ChannelReader
+from sava_ros.estimation.kalman import KalmanEstimator
+from sava_ros.estimation.model import MEASURED
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
 from sava_ros.hardware.base import state_from_sample
 from sava_ros.hardware.sim_backend import SimBackend
@@ -38,24 +41,51 @@ def _wait(exe: object, predicate: Callable[[], bool], timeout: float) -> bool:
     return predicate()
 
 
+def _values(status: object) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}  # type: ignore[attr-defined]
+
+
 def test_estimator_completes_a_rig_state(launch: Callable[..., Launcher], rclpy_context: object) -> None:
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
     from sava_ros.nodes.messages import joint_state, qos_profile
 
-    launch([NodeSpec("estimator", node_argv("sava_ros.nodes.estimator", params={"mode": "lockstep"}))])
+    launch(
+        [
+            NodeSpec(
+                "estimator",
+                node_argv("sava_ros.nodes.estimator", params={"mode": "lockstep", "diagnostics_period": 0.2}),
+            )
+        ]
+    )
     params = PlantParams()
     rig = SimBackend(params, road="white-noise", duration=3.0, sensor_model="rig")
     node = rclpy.create_node("estimator_test", context=rclpy_context)
     got: dict[int, np.ndarray] = {}
+    diags: list = []
+    # the same filter as the node's, fed what the node reads: its std is the one the node must publish
+    mirror = KalmanEstimator(params)
+    reader = ChannelReader(state_names(LUMPED), use=MEASURED)
+    std = np.zeros(0)
+
+    def feed(msg: JointArrays) -> None:
+        nonlocal std
+        _x, std = mirror.update(mirror.counters.updates * params.integration.dt, reader.read(msg.position, msg.velocity, msg.effort), passive)
 
     def on_estimate(m: JointState) -> None:
         assert np.all(np.isfinite(m.position)) and np.all(np.isfinite(m.velocity))
         got[m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec] = np.array(m.velocity)
 
     node.create_subscription(JointState, STATE_ESTIMATE.name, on_estimate, qos_profile(STATE_ESTIMATE.qos))
+    node.create_subscription(
+        DiagnosticArray,
+        DIAGNOSTICS.name,
+        lambda m: diags.extend(s for s in m.status if s.name == "sava/estimator"),
+        qos_profile(DIAGNOSTICS.qos),
+    )
     pub = node.create_publisher(JointState, STATE.name, qos_profile(STATE.qos))
     exe = SingleThreadedExecutor(context=rclpy_context)
     exe.add_node(node)
@@ -71,6 +101,7 @@ def test_estimator_completes_a_rig_state(launch: Callable[..., Launcher], rclpy_
             # stamps = sim time, one dt apart: the filter's sample count and the stamps agree
             msg = state_from_sample(sample, LUMPED, stamp_ns=sample.t_device_ns)
             truth[msg.stamp_ns] = pack_state(params, rig.plant.x, rig.road.sample(rig.plant.t), 0).velocity
+            feed(msg)
             pub.publish(joint_state(msg.names, msg.position, msg.velocity, msg.effort, stamp_ns=msg.stamp_ns))
             rig.write_areas(passive, 0.0)  # no /sava/valve_cmd: the estimator holds the fail-safe opening
             if k % 200 == 199:  # stay well inside the topic's depth of 1000
@@ -88,14 +119,25 @@ def test_estimator_completes_a_rig_state(launch: Callable[..., Launcher], rclpy_
                 if phase == "strokes only":
                     msg.velocity[:], msg.effort[:] = np.nan, np.nan
                 phases[phase].append(msg.stamp_ns)
+                feed(msg)
                 pub.publish(joint_state(msg.names, msg.position, msg.velocity, msg.effort, stamp_ns=msg.stamp_ns))
                 rig.write_areas(passive, 0.0)
         last = phases["recovered"][-1]
         assert _wait(exe, lambda: last in got, CHUNK_TIMEOUT_S), "no estimate after the channels came back"
+        total = str(N_SAMPLES + 2 * DROPPED)
+        done = lambda: any(_values(d).get("updates") == total for d in diags)  # noqa: E731
+        assert _wait(exe, done, CHUNK_TIMEOUT_S), "no /diagnostics after the last sample"
     finally:
         rig.close()
         exe.shutdown()
         node.destroy_node()
+    # the published standard deviations are the filter's (sqrt of the diagonal of its steady-state covariance
+    # for the channels of the last sample), per state of the paper's X
+    final = next(_values(d) for d in diags if _values(d).get("updates") == total)
+    names_x = LUMPED.names[: LUMPED.n_paper]
+    published = np.array([float(final[f"std_{n}"]) for n in names_x])
+    np.testing.assert_allclose(published, std[: LUMPED.n_paper], rtol=1e-5)
+    assert np.all(published > 0) and published[names_x.index("dP1")] < 1e6
     withheld = sum(s in got for s in phases["strokes only"])
     assert withheld == 0, f"{withheld} estimates published from the strokes alone (unhealthy)"
     assert sum(s in got for s in phases["recovered"]) >= DROPPED - 5  # healthy again at once: gains are cached

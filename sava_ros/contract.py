@@ -170,6 +170,9 @@ class RunInfo:
     seed: int
     mode: Mode
     duration: float
+    rig: str = ""
+    """The valve driver's backend when a rig stood in for the plant (``sava graph --rig sim|serial``): its
+    /sava/state is what the rig measured and /sava/state_estimate the full state; "" = the plant node."""
 
     def to_json(self) -> str:
         doc = {**dataclasses.asdict(self), "params": to_dict(self.params), "mode": self.mode.value}
@@ -188,6 +191,7 @@ class RunInfo:
             seed=int(doc["seed"]),
             mode=Mode(doc["mode"]),
             duration=float(doc["duration"]),
+            rig=str(doc.get("rig", "")),  # bags recorded before rigs existed have none
         )
 
 

@@ -292,8 +292,9 @@ class DriverRunConfig(NodeRunConfig):
     duration: float = param_field(
         0.0,
         "s",
-        "sim backend only: end the run (the node finishes, as the plant does) when the simulated rig "
-        "has run this long (0: run until stopped; a real rig always runs until stopped)",
+        "end the run (the node finishes, as the plant does) when the simulated rig has run this long "
+        "(sim backend) or after duration * rate_hz valve writes (other backends: a bench run against a "
+        "device); 0: run until stopped, as a real rig does",
         ge=0.0,
         source="-",
     )

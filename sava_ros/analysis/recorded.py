@@ -16,6 +16,18 @@ How the SimResult is rebuilt (the contract's layouts, ``sava_ros/contract.py``):
 Timing comes from the bag's two clocks: log time (the recorder's receive time) and publish time (the
 sender's), both on the host's clock, and from the stamps (sim time in lockstep, the plant's wall clock in
 realtime).
+
+**A rig run** (the run description says ``rig``: ``sava graph --rig sim|serial``) has no plant: its
+/sava/state is what the rig measured, NaN where a rig cannot measure, stamped with the host's receive time,
+and the full state is the estimator's /sava/state_estimate (same stamp). Each source gives what it knows
+(:data:`RIG_MEASURED`): ``x[k]`` is the estimate answering sample k with the measured dP in place of the
+estimated, and the columns the rig measured (accelerations, strokes, stroke rates) replace the
+model-derived ones (``SimResult.measured``); positions, velocities, the TEST 2 human model and the tyre
+force come from the estimate. The road: the simulated rig's own (rebuilt from the run description: road,
+speed, seed, duration) on ``--rig sim``, unknown (NaN: no tyre force) on a serial rig. One sample is one
+control period (the driver publishes every sample it reads), so the analysis puts the samples on the
+nominal period grid by their order; the host stamps jitter by up to several periods and say nothing
+about missing periods: those are the samples the driver counted (its last /diagnostics) that the bag lacks.
 """
 
 from __future__ import annotations
@@ -39,9 +51,11 @@ from sava_ros.contract import (
     ROAD,
     RUN_INFO_KEY,
     STATE,
+    STATE_ESTIMATE,
     VALVE_CMD,
     JointArrays,
     Mode,
+    RunInfo,
     ns_from_s,
     ns_from_stamp,
     s_from_ns,
@@ -54,6 +68,7 @@ from sava_ros.errors import BagError, SavaError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, layout_for
 from sava_ros.models.params import PlantParams, from_dict
+from sava_ros.road import make_road
 from sava_ros.sim.result import SimResult
 
 #: A log-time interval longer than this many median intervals counts as a gap.
@@ -64,6 +79,21 @@ MISSING_PERIOD_FACTOR = 1.5
 WALL_CLOCK_STAMP_S = 60.0
 #: Entry names only the ISO (TEST 2) state carries.
 ISO_BODIES = ("human_upper", "human_lower")
+#: What a rig's /sava/state measures: SimResult column <- (entry, array) of the message. A column is taken
+#: from the measurement when the rig measured it in every sample (else from the estimate).
+RIG_MEASURED: dict[str, tuple[str, str]] = {
+    "a_a": ("seat", "effort"),
+    "a_s": ("sprung", "effort"),
+    "a_u": ("unsprung", "effort"),
+    "stroke1": ("sava_seat", "position"),
+    "stroke2": ("sava_suspension", "position"),
+    "vrel1": ("sava_seat", "velocity"),
+    "vrel2": ("sava_suspension", "velocity"),
+    "dP1": ("sava_seat", "effort"),
+    "dP2": ("sava_suspension", "effort"),
+}
+#: Name of the valve driver's status on /diagnostics (its ``samples`` counts what it published).
+DRIVER_STATUS = "sava/valve_driver"
 
 
 class RecordedRunError(SavaError, ValueError):
@@ -133,7 +163,8 @@ class RunTiming:
     period_s: float
     """Nominal control period: the median step of the state stamps [s]."""
     missing_periods: int
-    """Control periods absent from the state stamps (steps longer than MISSING_PERIOD_FACTOR periods)."""
+    """Control periods absent from the state stamps (steps longer than MISSING_PERIOD_FACTOR periods); on a
+    rig, the samples the driver's last /diagnostics counted that the bag lacks (host stamps jitter)."""
     unanswered_states: int
     """States with no command stamped like them."""
     repeated_answers: int
@@ -166,6 +197,10 @@ class RecordedRun:
     answered: np.ndarray
     """(N,) bool: a recorded command answers state k (else ``result.cmd[k]`` is held, not recorded)."""
     warnings: tuple[str, ...] = field(default=())
+    rig: str = ""
+    """The rig's backend (``sim``, ``serial``) of a rig run; "" for a run of the plant node."""
+    unestimated: int = 0
+    """Rig samples without an estimate (their ``result.x`` rows are NaN)."""
 
     @property
     def case(self) -> Case:
@@ -209,6 +244,7 @@ class _Stream:
     """What one pass over the bag collects."""
 
     states: list[tuple[JointArrays, int, int]] = field(default_factory=list)  # arrays, log, publish
+    estimates: dict[int, JointArrays] = field(default_factory=dict)  # by stamp, the first of each
     commands: list[tuple[int, np.ndarray, int, int]] = field(default_factory=list)  # stamp, areas, log, pub
     road: dict[int, tuple[float, float]] = field(default_factory=dict)
     log_times: dict[str, list[int]] = field(default_factory=dict)
@@ -219,7 +255,7 @@ class _Stream:
 def _collect(path: Path) -> _Stream:
     bag = open_bag(path)
     out = _Stream()
-    decoded = {STATE.name, VALVE_CMD.name, ROAD.name, DIAGNOSTICS.name}
+    decoded = {STATE.name, STATE_ESTIMATE.name, VALVE_CMD.name, ROAD.name, DIAGNOSTICS.name}
     decoders: dict[str, JointStateDecoder] = {}
     undecodable = 0
     for message in bag.messages(strict=False):
@@ -269,6 +305,8 @@ def _take_joint_state(out: _Stream, message: BagMessage, arrays: JointArrays) ->
         out.commands.append((arrays.stamp_ns, unpack_command(arrays), message.log_time_ns, message.publish_time_ns))
     elif message.topic == ROAD.name:
         out.road.setdefault(arrays.stamp_ns, unpack_road(arrays))
+    elif message.topic == STATE_ESTIMATE.name:
+        out.estimates.setdefault(arrays.stamp_ns, arrays)
 
 
 def _take_diagnostics(out: _Stream, msg: Any) -> None:
@@ -299,14 +337,30 @@ def _topic_timing(topic: str, log_ns: list[int]) -> TopicTiming:
     )
 
 
+def _run_description(path: Path) -> str | None:
+    try:
+        meta = open_bag(path).metadata or {}
+        return (meta.get("custom_data") or {}).get(RUN_INFO_KEY)
+    except (SavaError, ValueError, KeyError, TypeError):
+        return None
+
+
 def recorded_params(path: Path) -> PlantParams | None:
     """The plant parameters ``sava graph`` stored in the bag's metadata (custom_data), if any."""
     try:
-        meta = open_bag(path).metadata or {}
-        text = (meta.get("custom_data") or {}).get(RUN_INFO_KEY)
+        text = _run_description(path)
         return from_dict(PlantParams, json.loads(text)["params"]) if text else None
     except (SavaError, ValueError, KeyError, TypeError):
         return None  # no usable description: fall back to the model the entries show
+
+
+def recorded_run_info(path: Path) -> RunInfo | None:
+    """The whole run description ``sava graph`` stored with the bag, if the bag has a complete one."""
+    try:
+        text = _run_description(path)
+        return RunInfo.from_json(text) if text else None
+    except (SavaError, ValueError, KeyError, TypeError):
+        return None
 
 
 def _ordered_states(stream: _Stream) -> list[tuple[JointArrays, int, int]]:
@@ -446,6 +500,62 @@ def _stale_road_warning(diagnostics: Mapping[str, NodeDiagnostics]) -> str | Non
     )
 
 
+def _rig_measured(states: list[tuple[JointArrays, int, int]]) -> dict[str, np.ndarray]:
+    """The :data:`RIG_MEASURED` columns the rig measured in every sample (by entry name)."""
+    out: dict[str, np.ndarray] = {}
+    for column, (entry, array) in RIG_MEASURED.items():
+        values = np.full(len(states), np.nan)
+        for k, (arrays, _, _) in enumerate(states):
+            if entry in arrays.names:
+                values[k] = getattr(arrays, array)[arrays.names.index(entry)]
+        if np.all(np.isfinite(values)):
+            out[column] = values
+    return out
+
+
+def _rig_state(
+    params: PlantParams, states: list[tuple[JointArrays, int, int]], estimates: Mapping[int, JointArrays]
+) -> tuple[np.ndarray, dict[str, np.ndarray], list[str], int]:
+    """(x, measured columns, every column taken from the measurement, samples without an estimate) of a rig
+    run: ``x[k]`` the estimate stamped like sample k (NaN without one) with the measured dP; the other
+    measured columns go to ``SimResult.measured``."""
+    layout = layout_for(params.model)
+    x = np.full((len(states), layout.size), np.nan)
+    unestimated = 0
+    for k, (arrays, _, _) in enumerate(states):
+        estimate = estimates.get(arrays.stamp_ns)
+        if estimate is None:
+            unestimated += 1
+            continue
+        x[k] = unpack_state(layout, estimate)
+    measured = _rig_measured(states)
+    sources = list(measured)
+    for name in ("dP1", "dP2"):  # states of X: the measurement replaces the estimate in x itself
+        if name in measured:
+            x[:, layout.index(name)] = measured.pop(name)
+    return x, measured, sources, unestimated
+
+
+def _rig_road(info: RunInfo, n: int) -> np.ndarray:
+    """(n, 2) road of a rig run on the period grid: the simulated rig's own road (the driver's sim backend
+    builds it from the same description), NaN for any other rig (nobody measures the road)."""
+    if info.rig != "sim":
+        return np.full((n, 2), np.nan)
+    road = make_road(info.road, speed_kmh=info.speed_kmh, duration=info.duration, seed=info.seed)
+    dt = info.params.integration.dt
+    return np.array([road.sample(k * dt) for k in range(n)]).reshape(n, 2)
+
+
+def _rig_missing(diagnostics: Mapping[str, NodeDiagnostics], recorded: int) -> int:
+    """Samples the valve driver published (its last /diagnostics ``samples``) that the bag lacks."""
+    driver = diagnostics.get(DRIVER_STATUS)
+    try:
+        published = int(driver.values.get("samples", "0")) if driver is not None else 0
+    except ValueError:
+        return 0
+    return max(0, published - recorded)
+
+
 def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> RecordedRun:
     """Rebuild the SimResult and timing of the graph run recorded in the bag at ``path``.
 
@@ -464,23 +574,32 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     names = stream.states[0][0].names
     if params is None:
         params = recorded_params(path) or PlantParams.default(infer_model(names))
+    info = recorded_run_info(path)
+    rig = info.rig if info is not None else ""
     states = _ordered_states(stream)
-    x = _state_matrix(path, params, states, names)
+    measured: dict[str, np.ndarray] = {}
+    sources: list[str] = []
+    unestimated = 0
+    if info is not None and rig:
+        info = dataclasses.replace(info, params=params)
+        x, measured, sources, unestimated = _rig_state(params, states, stream.estimates)
+    else:
+        x = _state_matrix(path, params, states, names)
     stamps = np.array([a.stamp_ns for a, _, _ in states], dtype=np.int64)
     state_log = np.array([lg for _, lg, _ in states], dtype=np.int64)
     state_pub = np.array([p for _, _, p in states], dtype=np.int64)
     answers = _match_commands(stream.commands, stamps, state_log, state_pub, hyd.passive_areas(params))
-    road, fallbacks = _road_at(stream.road, stamps)
+    if info is not None and rig:
+        road, fallbacks = _rig_road(info, len(states)), 0
+    else:
+        road, fallbacks = _road_at(stream.road, stamps)
     timing = _run_timing(stream.log_times, stamps, state_log, answers, fallbacks)
+    meta: dict[str, Any] = {"source": "bag", "bag": str(path), "mode": timing.mode}
+    if rig:
+        timing = dataclasses.replace(timing, missing_periods=_rig_missing(stream.diagnostics, len(states)))
+        meta.update(rig=rig, measured=sources)
     t = np.array([s_from_ns(int(s)) for s in stamps])  # int / int: exact rounding even for epoch stamps
-    result = SimResult(
-        params=params,
-        t=t,
-        x=x,
-        cmd=answers.cmd,
-        road=road,
-        meta={"source": "bag", "bag": str(path), "mode": timing.mode},
-    )
+    result = SimResult(params=params, t=t, x=x, cmd=answers.cmd, road=road, meta=meta, measured=measured)
     result = dataclasses.replace(result, meta={**result.meta, "case": infer_case(result).value})
     stale = _stale_road_warning(stream.diagnostics)
     if stale is not None:
@@ -495,4 +614,6 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
         stamps_ns=stamps,
         answered=answers.answered,
         warnings=tuple(stream.warnings),
+        rig=rig,
+        unestimated=unestimated,
     )

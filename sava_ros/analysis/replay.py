@@ -36,6 +36,7 @@ from sava_ros.analysis.reproduction import (
     summarise_groups,
 )
 from sava_ros.analysis.spectra import PeakRms
+from sava_ros.contract import STATE_ESTIMATE
 from sava_ros.control.base import Case
 from sava_ros.errors import SavaError
 from sava_ros.models.layout import ModelKind
@@ -91,9 +92,17 @@ def analysis_view(run: RecordedRun) -> SimResult:
     """The SimResult the metrics take. Lockstep stamps are the sim time itself. Realtime states are stamped
     with the wall time of their publication (jitter), while the plant integrates one fixed period
     (``integration.dt``) per tick, so the run is put on that grid from 0 — possible only when no period is
-    missing from the record (a late tick that caught up several periods shows as a missing period)."""
+    missing from the record (a late tick that caught up several periods shows as a missing period). A rig
+    run's samples are one period each, in order (host stamps jitter more), and each needs its estimate
+    (:mod:`sava_ros.analysis.recorded`)."""
     if run.timing.mode == "lockstep":
         return run.result
+    if run.unestimated:
+        raise SavaError(
+            f"bag {run.path}: {run.unestimated} of {len(run.result.t)} rig samples have no "
+            f"{STATE_ESTIMATE.name} (the estimator was unhealthy or its messages were lost), and the metrics "
+            "need the full state of every period"
+        )
     if run.timing.missing_periods:
         raise SavaError(
             f"bag {run.path}: {run.timing.missing_periods} control periods are missing from the "

@@ -22,7 +22,7 @@ from sava_ros.analysis.paper import TABLES_BY_NUMBER, Road
 from sava_ros.analysis.recorded import Percentiles
 from sava_ros.analysis.replay import Analysis, RunMetrics
 from sava_ros.analysis.report import FIGURES, results_json
-from sava_ros.contract import STATE
+from sava_ros.contract import STATE, STATE_ESTIMATE
 from sava_ros.errors import SavaError
 from sava_ros.models.layout import ModelKind
 
@@ -159,6 +159,29 @@ def diagnostics_lines(m: RunMetrics) -> list[str]:
     ]
 
 
+def rig_lines(a: Analysis) -> list[str]:
+    """Where each figure of a rig run comes from (empty without rig runs)."""
+    lines = []
+    for m in a.runs:
+        if not m.run.rig:
+            continue
+        measured = m.view.meta.get("measured", [])
+        road = (
+            "the simulated rig's own, rebuilt from the run description"
+            if m.run.rig == "sim"
+            else "not measured (tyre force NaN)"
+        )
+        lines.append(
+            f"- {run_name(m)}: rig `{m.run.rig}`; measured ({STATE.name}): {', '.join(measured) or 'nothing'}; "
+            f"from the estimate ({STATE_ESTIMATE.name}): the other columns (positions, velocities, "
+            f"{'' if m.seat_column in measured else m.seat_column + ', '}tyre force); road: {road}; "
+            f"samples on the period grid by their order ({m.run.unestimated} without an estimate)"
+        )
+    if not lines:
+        return []
+    return ["## Rig runs: what was measured, what estimated", "", *lines, ""]
+
+
 def report_markdown(a: Analysis) -> str:
     md = [
         "# sava analyze: recorded graph runs",
@@ -173,6 +196,7 @@ def report_markdown(a: Analysis) -> str:
         "",
         runs_table(a),
         "",
+        *rig_lines(a),
         "## Per-run metrics",
         "",
         metrics_table(a),
@@ -233,6 +257,8 @@ def results(a: Analysis) -> dict[str, Any]:
                 "case": m.case.number,
                 "mode": tm.mode,
                 "states": len(m.view.t),
+                "rig": m.run.rig,
+                "measured": list(m.view.meta.get("measured", [])),
                 "seat_column": m.seat_column,
                 "seat_peak": m.seat.peak,
                 "seat_rms": m.seat.rms,

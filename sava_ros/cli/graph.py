@@ -1,5 +1,6 @@
 """``sava graph``: run the ROS 2 node graph (road, controller, plant, recorder) and summarise the run;
-``--rig sim`` puts the valve driver on the simulated rig and the estimator in the plant's place."""
+``--rig sim`` puts the valve driver on the simulated rig and the estimator in the plant's place, ``--rig
+serial --device PORT`` the driver on a serial device (a rig, or the fake device on a pty)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
 from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, run_graph, with_rt_preset
-from sava_ros.hardware.options import SimOptions
+from sava_ros.hardware.options import SerialOptions, SimOptions
 from sava_ros.road import make_road
 from sava_ros.runconfig import (
     ControllerRunConfig,
@@ -41,11 +42,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--rig",
-        choices=["sim"],
+        choices=["sim", "serial"],
         default=None,
         help="sim: the valve driver on the simulated rig (sensor model 'rig': what a rig measures) "
-        "instead of the plant, with sava-estimator completing its state for the controller "
-        "(docs/estimation.md section 8)",
+        "instead of the plant, with sava-estimator completing its state for the controller; serial: the "
+        "driver on the serial device at --device (docs/estimation.md section 8)",
+    )
+    p.add_argument(
+        "--device",
+        default=None,
+        metavar="PORT",
+        help="--rig serial: the device's port (e.g. /dev/serial/by-id/...; the fake device prints one)",
+    )
+    p.add_argument(
+        "--baudrate",
+        type=int,
+        default=SerialOptions.baudrate,
+        help="--rig serial: UART speed (default %(default)s)",
     )
     p.add_argument("--bag", type=Path, default=None, help="record every topic into this bag directory")
     p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
@@ -82,19 +95,29 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
     rig = getattr(args, "rig", None)
     mode = Mode(args.mode or (Mode.REALTIME.value if rig else Mode.LOCKSTEP.value))
     rig_cfg = None
-    if rig == "sim":
-        sim = SimOptions(
-            road=args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed, sensor_model="rig"
-        )
+    device = getattr(args, "device", None)
+    if device is not None and rig != "serial":
+        raise SavaError("--device names the port of a serial rig; add --rig serial")
+    if rig is not None:
+        sim = serial = None
+        if rig == "sim":
+            sim = SimOptions(
+                road=args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed, sensor_model="rig"
+            )
+        else:
+            if not device:
+                raise SavaError("--rig serial needs the device's port: --device PATH (e.g. /dev/ttyACM0)")
+            serial = SerialOptions(port=device, baudrate=args.baudrate)
         rig_cfg = RigConfig(
             driver=DriverRunConfig(
-                backend="sim",
+                backend=rig,
                 rate_hz=params.integration.control_rate_hz,
                 command_timeout=args.command_timeout,
                 duration=args.duration,
             ),
-            sim=sim,
             estimator=EstimatorRunConfig(mode=mode, command_timeout=args.command_timeout),
+            sim=sim,
+            serial=serial,
         )
     cfg = GraphConfig(
         params=params,

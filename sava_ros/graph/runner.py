@@ -8,9 +8,10 @@ closes its bag) and returns a :class:`GraphRun`: every node writes its run summa
 Whenever a bag is recorded, the run's description (:class:`~sava_ros.contract.RunInfo`) goes with it.
 ``single_process`` runs the same nodes on one runtime in one process (:mod:`sava_ros.nodes.graph`).
 
-With a :class:`RigConfig` (``sava graph --rig sim``) the plant is not started: ``sava-valve-driver`` on the
-``sim`` backend with its sensor model stands in for the rig, ``sava-estimator`` completes its state and the
-controller reads ``/sava/state_estimate``; the driver ends the run after ``duration`` of simulated rig time.
+With a :class:`RigConfig` (``sava graph --rig sim|serial``) the plant is not started: ``sava-valve-driver``
+on the ``sim`` backend with its sensor model (or on the ``serial`` backend, a device on a port) stands in for
+the rig, ``sava-estimator`` completes its state and the controller reads ``/sava/state_estimate``; the driver
+ends the run after ``duration`` (of simulated rig time, or of its own ticks on a serial rig).
 That graph runs realtime only (the driver ticks on the wall clock; it has no lockstep protocol).
 """
 
@@ -33,7 +34,7 @@ from sava_ros.contract import DIAGNOSTICS, STATE_ESTIMATE, Mode, RunInfo
 from sava_ros.errors import GraphError
 from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
-from sava_ros.hardware.options import SimOptions
+from sava_ros.hardware.options import SerialOptions, SimOptions
 from sava_ros.models.params import PlantParams, to_dict
 from sava_ros.runconfig import (
     ControllerRunConfig,
@@ -64,11 +65,25 @@ START_ALLOWANCE_S = 60.0
 
 @dataclass(frozen=True)
 class RigConfig:
-    """``--rig sim``: the valve driver on the simulated rig (its sensor model) and the estimator."""
+    """``--rig``: the valve driver on a rig (``driver.backend``: the simulated one with its sensor model, or a
+    serial device) and the estimator. The options of the driver's backend: ``sim`` or ``serial``."""
 
     driver: DriverRunConfig
-    sim: SimOptions
     estimator: EstimatorRunConfig
+    sim: SimOptions | None = None
+    serial: SerialOptions | None = None
+
+    def __post_init__(self) -> None:
+        options = {"sim": self.sim, "serial": self.serial}
+        if self.driver.backend not in options or options[self.driver.backend] is None:
+            raise GraphError(
+                f"a rig run needs the driver on the sim or serial backend with its options, got "
+                f"backend {self.driver.backend!r}"
+            )
+
+    def backend_options(self) -> tuple[str, Any]:
+        """(the driver's parameter prefix, the backend's options)."""
+        return self.driver.backend, self.sim if self.driver.backend == "sim" else self.serial
 
 
 @dataclass(frozen=True)
@@ -80,12 +95,12 @@ class GraphConfig:
     controller: ControllerRunConfig
     road: RoadRunConfig
     recorder: RecorderRunConfig | None = None  # None: no bag
-    rig: RigConfig | None = None  # None: the plant node; else driver (sim backend) + estimator, no plant
+    rig: RigConfig | None = None  # None: the plant node; else driver (sim or serial backend) + estimator
 
     def __post_init__(self) -> None:
         if self.rig is not None and self.mode is not Mode.REALTIME:
             raise GraphError(
-                "--rig sim runs realtime only: the valve driver ticks on the wall clock and has no "
+                "--rig runs realtime only: the valve driver ticks on the wall clock and has no "
                 "lockstep protocol; use --mode realtime (docs/estimation.md section 8)"
             )
 
@@ -103,7 +118,8 @@ class GraphConfig:
             speed_kmh=self.road.speed_kmh,
             seed=self.road.seed,
             mode=self.mode,
-            duration=self.plant.duration,
+            duration=self.plant.duration if self.rig is None else self.rig.driver.duration,
+            rig="" if self.rig is None else self.rig.driver.backend,
         )
 
 
@@ -266,8 +282,9 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
         if summary_dir is not None:
             run = dataclasses.replace(run, summary_path=str(summary_dir / f"{key}.json"))
         doc[f"/{NODE_NAMES[key]}"] = {"ros__parameters": _flat(run)}
-    if cfg.rig is not None:  # the driver declares the sim backend's options under "sim."
-        doc[f"/{NODE_NAMES['valve_driver']}"]["ros__parameters"]["sim"] = _flat(cfg.rig.sim)
+    if cfg.rig is not None:  # the driver declares its backend's options under "sim." or "serial."
+        prefix, options = cfg.rig.backend_options()
+        doc[f"/{NODE_NAMES['valve_driver']}"]["ros__parameters"][prefix] = _flat(options)
     return doc
 
 
@@ -323,7 +340,7 @@ def run_graph(
     if cfg.recorder is not None and Path(cfg.recorder.path).exists() and any(Path(cfg.recorder.path).iterdir()):
         raise GraphError(f"bag directory {cfg.recorder.path} exists and is not empty; choose a new --bag name")
     if cfg.rig is not None and single_process:
-        raise GraphError("--rig sim runs as separate processes only; drop --single-process")
+        raise GraphError("--rig runs as separate processes only; drop --single-process")
     duration = cfg.rig.driver.duration if cfg.rig is not None else cfg.plant.duration
     timeout = START_ALLOWANCE_S + (LOCKSTEP_WALL_PER_SIM_S if cfg.mode is Mode.LOCKSTEP else 1.5) * duration
     with tempfile.TemporaryDirectory(prefix="sava_graph_") as tmp, allocate_domain() as lease:

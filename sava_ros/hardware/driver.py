@@ -85,6 +85,15 @@ class DriverLoop:
             self._new_faults.append(fault)
         return out
 
+    def discard_backlog(self) -> int:
+        """Drop the samples queued before the loop starts, returning how many: a device samples from its
+        session on, and what it sent while the node waited for its subscribers precedes the run (no valve
+        write, no command), so it must not reach /sava/state as a burst of stale periods."""
+        n = 0
+        while self.backend.read_sample(0.0) is not None:
+            n += 1
+        return n
+
     def report(self, now_s: float) -> tuple[str, str, dict[str, object]]:
         """(level, message, values) for /diagnostics; the faults since the previous report set the level."""
         g = self.guard.status(now_s)

@@ -11,7 +11,8 @@ period ahead of the rig. While the
 channels left cannot support the estimate (the filter's health rule) nothing is published: the
 controller's state goes stale, it stops commanding, and the driver's watchdog sends the valves to the
 fail-safe opening, the existing path. /diagnostics says why (``reason``), with the innovation statistics,
-gated samples, missing channels and the estimate's standard deviation per state (``std_<state>``). docs/estimation.md section 8.
+gated samples, missing channels and the estimate's standard deviation per state (``std_<state>``).
+docs/estimation.md section 8.
 """
 
 from __future__ import annotations

@@ -6,7 +6,8 @@ controller and recorder do not change. Every command passes the shared safety la
 ``docs/hardware.md``). A hardware error does not crash the node: it reports ERROR, closes the backend
 and tries to reopen it every ``reopen_period``; the device's own watchdog holds its fail-safe meanwhile.
 The logic is :class:`sava_ros.hardware.driver.DriverLoop`. With the sim backend and ``duration`` > 0 the node
-finishes when the simulated rig has run that long (the end of a ``sava graph --rig sim`` run).
+finishes when the simulated rig has run that long (the end of a ``sava graph --rig sim`` run); with another
+backend after ``duration * rate_hz`` valve writes (``sava graph --rig serial`` on a bench device).
 """
 
 from __future__ import annotations
@@ -50,6 +51,9 @@ class ValveDriverNode(LoopNode):
         backend = make_backend(self.cfg.backend, **options)
         # a simulated rig has an end, as the plant has (``sava graph --rig sim`` waits for it); a real one not
         self._sim = backend if isinstance(backend, SimBackend) and self.cfg.duration > 0 else None
+        # any other backend with a duration (a bench run against a device): that many periods of the tick
+        timed = self.cfg.duration > 0 and self._sim is None
+        self._end_writes = round(self.cfg.duration * self.cfg.rate_hz) if timed else 0
         self.loop = DriverLoop(params, backend, command_timeout=self.cfg.command_timeout)
         names = state_names(self.loop.layout)
         self.state_codec = JointStateCodec(names, len(names), len(names), len(names))
@@ -64,6 +68,13 @@ class ValveDriverNode(LoopNode):
         self._error: str | None = None
         self._next_open = 0.0
         backend.open()  # a first failure is a start-up error: one clear line and exit code 2
+        hello = getattr(backend, "device", None)  # a serial device's HELLO says its sample rate
+        rate = getattr(hello, "sample_rate_hz", None)
+        if rate is not None and rate != round(self.cfg.rate_hz):
+            self.get_logger().warn(
+                f"the device samples at {rate} Hz, the driver ticks at {self.cfg.rate_hz:g} Hz: sava-estimator "
+                "counts one control period per sample (sample_clock count); set the device to the control rate"
+            )
         self.get_logger().info(f"valve driver on backend {self.cfg.backend!r} at {self.cfg.rate_hz:g} Hz")
 
     def _try_start(self) -> None:
@@ -74,6 +85,9 @@ class ValveDriverNode(LoopNode):
         if self.cfg.min_state_subscribers and isinstance(self.loop.backend, SimBackend):
             # restart the simulated rig now: its t = 0 sample was stamped at open(), before the wait
             self.loop.backend.open()
+        elif self.cfg.min_state_subscribers:  # a device sampled all along: the run starts with the tick
+            dropped = self.loop.discard_backlog()
+            self.get_logger().info(f"dropped {dropped} samples the device sent before the run started")
         self.start_tick(self.cfg.rate_hz, self._on_tick)
 
     def _now_s(self) -> float:
@@ -110,13 +124,18 @@ class ValveDriverNode(LoopNode):
                 c = self.state_codec
                 c.position[:], c.velocity[:], c.effort[:] = state.position, state.velocity, state.effort
                 self.state_pub.publish_raw(c.encode(state.stamp_ns))
-            if self._sim is not None and self._sim.plant.t >= self.cfg.duration - 0.5 * self._sim.params.integration.dt:
+            if self._run_is_over():
                 self.finish()
         except HardwareError as err:
             self._error = str(err)
             self.get_logger().error(f"hardware error: {err}; retrying every {self.cfg.reopen_period:g} s")
             self.loop.backend.close()
             self._next_open = time.monotonic() + self.cfg.reopen_period
+
+    def _run_is_over(self) -> bool:
+        if self._sim is not None:
+            return self._sim.plant.t >= self.cfg.duration - 0.5 * self._sim.params.integration.dt
+        return bool(self._end_writes) and self.loop.writes >= self._end_writes
 
     def _reopen(self) -> bool:
         if time.monotonic() < self._next_open:

@@ -70,6 +70,9 @@ class SimResult:
     cmd: np.ndarray  # (N, 2)
     road: np.ndarray  # (N, 2)
     meta: dict[str, Any] = field(default_factory=dict)
+    measured: dict[str, np.ndarray] = field(default_factory=dict)
+    """Derived columns a rig measured (``sava analyze`` of a rig bag: accelerations, strokes, stroke rates),
+    which replace the ones the model derives from ``x``; empty for a simulation."""
 
     @property
     def layout(self) -> StateLayout:
@@ -104,6 +107,10 @@ class SimResult:
             d[f"F{i}"] = sv.A_p * dp
             d[f"Q{i}"] = hyd.orifice_flow(dp, self.x[:, lay.index(f"Av{i}")], sv, self.params.fluid)
         d["F_tire"] = self.params.vehicle.k_u * (self.road[:, 0] - xu)
+        unknown = set(self.measured) - set(d)
+        if unknown:
+            raise KeyError(f"measured columns {sorted(unknown)} are not derived columns of {lay.kind.value}")
+        d.update(self.measured)
         return d
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -148,8 +155,8 @@ class SimResult:
 
     def to_npz(self, path: str | Path) -> Path:
         path = Path(path)
-        np.savez_compressed(
-            path,
+        arrays: dict[str, Any] = {f"measured_{k}": v for k, v in self.measured.items()}
+        arrays.update(
             t=self.t,
             x=self.x,
             cmd=self.cmd,
@@ -157,10 +164,13 @@ class SimResult:
             params=json.dumps(to_dict(self.params)),
             meta=json.dumps(self.meta),
         )
+        np.savez_compressed(path, **arrays)
         return path
 
     @classmethod
     def from_npz(cls, path: str | Path) -> SimResult:
         with np.load(path) as z:
             params = from_dict(PlantParams, json.loads(str(z["params"])))
-            return cls(params=params, t=z["t"], x=z["x"], cmd=z["cmd"], road=z["road"], meta=json.loads(str(z["meta"])))
+            measured = {k.removeprefix("measured_"): z[k] for k in z.files if k.startswith("measured_")}
+            meta = json.loads(str(z["meta"]))
+            return cls(params=params, t=z["t"], x=z["x"], cmd=z["cmd"], road=z["road"], meta=meta, measured=measured)

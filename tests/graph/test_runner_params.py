@@ -150,7 +150,9 @@ def test_rig_sim_graph_runs_driver_and_estimator_instead_of_the_plant(tmp_path: 
     from sava_ros.hardware.options import SimOptions
     from sava_ros.runconfig import DriverRunConfig, EstimatorRunConfig
 
-    rig = RigConfig(DriverRunConfig(duration=2.0), SimOptions(sensor_model="rig"), EstimatorRunConfig(mode="realtime"))
+    rig = RigConfig(
+        DriverRunConfig(duration=2.0), EstimatorRunConfig(mode="realtime"), sim=SimOptions(sensor_model="rig")
+    )
     cfg = dataclasses.replace(config(True, "realtime"), rig=rig)
     assert node_order(cfg) == ["recorder", "controller", "estimator", "valve_driver"]
     doc = params_document(cfg, tmp_path)
@@ -163,3 +165,50 @@ def test_rig_sim_graph_runs_driver_and_estimator_instead_of_the_plant(tmp_path: 
     assert doc["/sava_estimator"]["ros__parameters"]["summary_path"] == str(tmp_path / "estimator.json")
     with pytest.raises(GraphError, match="realtime only"):
         dataclasses.replace(config(True, "lockstep"), rig=rig)
+
+
+def rig_config(backend: str = "sim") -> GraphConfig:
+    from sava_ros.graph.runner import RigConfig
+    from sava_ros.hardware.options import SerialOptions, SimOptions
+    from sava_ros.runconfig import DriverRunConfig, EstimatorRunConfig
+
+    rig = RigConfig(
+        DriverRunConfig(backend=backend, duration=2.5),
+        EstimatorRunConfig(mode="realtime"),
+        sim=SimOptions(sensor_model="rig") if backend == "sim" else None,
+        serial=SerialOptions(port="/dev/pts/9") if backend == "serial" else None,
+    )
+    return dataclasses.replace(config(True, "realtime"), rig=rig)
+
+
+def test_a_serial_rig_gets_its_port_and_the_bag_says_which_rig_ran() -> None:
+    import pytest
+
+    from sava_ros.errors import GraphError
+    from sava_ros.graph.runner import RigConfig
+    from sava_ros.runconfig import DriverRunConfig, EstimatorRunConfig
+
+    cfg = rig_config("serial")
+    driver = params_document(cfg)["/sava_valve_driver"]["ros__parameters"]
+    assert driver["backend"] == "serial" and driver["serial"]["port"] == "/dev/pts/9" and "sim" not in driver
+    info = RunInfo.from_json(params_document(cfg)["/sava_recorder"]["ros__parameters"]["run_info"])
+    assert info.rig == "serial" and info.duration == 2.5  # the driver's duration: there is no plant
+    assert RunInfo.from_json(params_document(config(True))["/sava_recorder"]["ros__parameters"]["run_info"]).rig == ""
+    with pytest.raises(GraphError, match="sim or serial backend"):
+        RigConfig(DriverRunConfig(backend="serial"), EstimatorRunConfig(mode="realtime"))
+
+
+def test_the_rt_preset_covers_the_rig_nodes() -> None:
+    cfg = with_rt_preset(rig_config())
+    assert cfg.rig is not None
+    driver, estimator = cfg.rig.driver.rt, cfg.rig.estimator.rt
+    # the driver is the loop's clock as the plant is: its CPU, top priority, the CPU latency request
+    assert driver.cpus == cfg.controller.rt.cpus and driver.priority == 80 and driver.cpu_dma_latency_us == 0
+    assert driver.priority > estimator.priority >= cfg.controller.rt.priority > 0
+    assert estimator.cpu_dma_latency_us == -1 and estimator.lock_memory and estimator.freeze_gc
+    if len(os.sched_getaffinity(0)) > 1:  # driver + controller and the estimator do not fit one CPU together
+        assert set(estimator.cpus).isdisjoint(driver.cpus) and estimator.cpus == cfg.recorder.rt.cpus  # type: ignore[union-attr]
+    doc = params_document(cfg)
+    assert doc["/sava_valve_driver"]["ros__parameters"]["rt"]["priority"] == 80
+    assert doc["/sava_estimator"]["ros__parameters"]["rt"]["priority"] == 79
+    assert doc["/sava_estimator"]["ros__parameters"]["rt"]["lock_memory"] is True

@@ -73,7 +73,8 @@ def test_estimator_completes_a_rig_state(launch: Callable[..., Launcher], rclpy_
 
     def feed(msg: JointArrays) -> None:
         nonlocal std
-        _x, std = mirror.update(mirror.counters.updates * params.integration.dt, reader.read(msg.position, msg.velocity, msg.effort), passive)
+        y = reader.read(msg.position, msg.velocity, msg.effort)
+        _x, std = mirror.update(mirror.counters.updates * params.integration.dt, y, passive)
 
     def on_estimate(m: JointState) -> None:
         assert np.all(np.isfinite(m.position)) and np.all(np.isfinite(m.velocity))

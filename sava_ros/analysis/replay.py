@@ -138,7 +138,8 @@ def run_metrics(
         comfort=comfort(view, column, window),
         stroke_usage=view.stroke_usage(),
         switching=switching_rate(view),
-        tyre_rms=tyre_force_rms(view, window),
+        # a serial rig measures no road, so no tyre force (NaN, "—" in the report)
+        tyre_rms=tyre_force_rms(view, window) if np.all(np.isfinite(view["x_d"])) else float("nan"),
         command_excess=command_excess(view),
         offset=stroke_offset(view, second_half(view)),
     )

@@ -173,8 +173,9 @@ def rig_lines(a: Analysis) -> list[str]:
         )
         lines.append(
             f"- {run_name(m)}: rig `{m.run.rig}`; measured ({STATE.name}): {', '.join(measured) or 'nothing'}; "
-            f"from the estimate ({STATE_ESTIMATE.name}): the other columns (positions, velocities, "
-            f"{'' if m.seat_column in measured else m.seat_column + ', '}tyre force); road: {road}; "
+            f"from the estimate ({STATE_ESTIMATE.name}): the other columns (positions, velocities"
+            f"{'' if m.seat_column in measured else ', ' + m.seat_column}"
+            f"{', tyre force' if m.run.rig == 'sim' else ''}); road: {road}; "
             f"samples on the period grid by their order ({m.run.unestimated} without an estimate)"
         )
     if not lines:
@@ -325,7 +326,7 @@ def run_figures(m: RunMetrics, settings: MetricSettings) -> dict[str, Any]:
             ylabel=f"{column} [{m.view.units(column)}]",
             title=f"{stem}: {column} ({m.model.value}, {m.road.value}, case {m.case.number})",
         )
-    if m.road is Road.WHITE_NOISE:
+    if m.road is Road.WHITE_NOISE and np.all(np.isfinite(m.view["v_d"])):  # a serial rig's road is unknown
         tr = transfer(m.view, m.seat_column, resolution_hz=settings.resolution_hz)
         figs[f"{stem}_{m.seat_column}_transmissibility.png"] = F.transmissibility_figure(
             {m.case: tr},

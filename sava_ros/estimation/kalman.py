@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from sava_ros.contract import ACCEL_BODIES
+from sava_ros.contract import ACCEL_BODIES, CHANNELS
 from sava_ros.estimation.errors import EstimationError
 from sava_ros.estimation.model import MEASURED, MEASURED_INDEX, AugmentedModel, augmented_model
 from sava_ros.estimation.sensors import SensorParams
@@ -387,10 +387,16 @@ class KalmanEstimator:
 
     def warm_up(self) -> None:
         """Solve the patterns of the expected channels at every pair of the bistate levels (min, passive,
-        max), so a node pays no Riccati solve in its loop when all channels are there."""
+        max), so a node pays no Riccati solve in its loop when all channels are there, and run one update
+        (then :meth:`reset`) so the compiled kernels are loaded too: their first call takes ~0.1 s, which
+        on a realtime graph left the first few hundred samples' estimates too old for the controller."""
         for l1 in {0, self._passive_level[0], len(self._levels[0]) - 1}:
             for l2 in {0, self._passive_level[1], len(self._levels[1]) - 1}:
                 self.pattern(self.expected_bits, (l1, l2) if self.options.follow_valves else self._passive_level)
+        rest = np.zeros(len(CHANNELS))
+        for k in range(2):  # the second update runs the latency branch with a previous sample
+            self.update(k * self.dt, rest, self._held_areas)
+        self.reset()
 
     # ----------------------------------------------------------------------------------- running
 

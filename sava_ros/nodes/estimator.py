@@ -66,6 +66,7 @@ class EstimatorNode(LoopNode):
         self.out_codec = JointStateCodec(self.names, n, n, n)
         c = self.out_codec
         self.writer = StateWriter(params, c.position, c.velocity, c.effort)
+        self.writer.write(np.zeros(self.est.layout.size), 0.0)  # load its compiled kinematics now, not in the loop
         self.reader = ChannelReader(self.names, use=channels)
         self._readers: dict[tuple[str, ...], ChannelReader] = {self.reader.names: self.reader}
         self._use = channels

@@ -192,6 +192,10 @@ class GraphRun:
         return {t: c - recorded.get(t, 0) for t, c in sent.items() if c > recorded.get(t, 0)}
 
 
+#: CPUs from which ``--rt`` gives each node of a rig's chain (driver, estimator, controller) its own CPU.
+RIG_OWN_CPUS = 4
+
+
 def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
     """``sava graph --rt``: real-time hygiene for every node (docs/ros_runtime.md has the measured effect).
 
@@ -201,10 +205,12 @@ def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
     collector; the plant holds the CPUs out of idle states (``cpu_dma_latency`` 0) while it runs. On a single
     CPU everyone shares it.
 
-    On a rig (``--rig``) the valve driver takes the plant's place (80, the loop CPU, ``cpu_dma_latency``)
-    and the estimator, the chain's middle, gets the first CPU at 79: driver + controller (~0.75 ms of CPU
-    per 1 ms period measured) and estimator (~0.35 ms) do not fit one CPU together, and on the first CPU
-    it still preempts the recorder. docs/estimation.md section 8."""
+    On a rig (``--rig``) the valve driver takes the plant's place (80, the last CPU, ``cpu_dma_latency``);
+    the estimator (79) and the controller (79) each get a CPU of their own from RIG_OWN_CPUS CPUs on
+    (driver, controller, estimator on the last three, recorder on the first); on fewer the estimator takes
+    the first CPU: driver + controller (~0.75 ms of CPU per 1 ms period measured) and the estimator
+    (~0.4 ms) do not fit one CPU together. The recorder gets FIFO 1: below the estimator it may share a
+    CPU with, above the machine's other work, so the bag keeps every sample. docs/estimation.md section 8."""
     cpus = sorted(os.sched_getaffinity(0))
     loop_cpu, side_cpu = (cpus[-1],), (cpus[0],)
 
@@ -215,16 +221,24 @@ def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
         return dataclasses.replace(run, rt=opts)
 
     rig = cfg.rig
+    recorder_priority = 0
+    controller_cpu = loop_cpu
     if rig is not None:  # the driver is the rig's clock as the plant is the simulation's
+        estimator_cpu = side_cpu
+        if len(cpus) >= RIG_OWN_CPUS:  # a CPU of its own for each node of the chain
+            controller_cpu, estimator_cpu = (cpus[-2],), (cpus[-3],)
         rig = dataclasses.replace(
-            rig, driver=rt(rig.driver, loop_cpu, 80, latency=0), estimator=rt(rig.estimator, side_cpu, 79)
+            rig, driver=rt(rig.driver, loop_cpu, 80, latency=0), estimator=rt(rig.estimator, estimator_cpu, 79)
         )
+        # below the estimator it may share a CPU with, above the machine's other work: without FIFO the
+        # recorder starved on that CPU and a rig bag lost a third of its samples (measured, load 6)
+        recorder_priority = 1
     return dataclasses.replace(
         cfg,
         plant=rt(cfg.plant, loop_cpu, 80, latency=0),  # one process holds the system-wide request
-        controller=rt(cfg.controller, loop_cpu, 79),
+        controller=rt(cfg.controller, controller_cpu, 79),
         road=rt(cfg.road, side_cpu, 70),
-        recorder=rt(cfg.recorder, side_cpu, 0) if cfg.recorder is not None else None,
+        recorder=rt(cfg.recorder, side_cpu, recorder_priority) if cfg.recorder is not None else None,
         rig=rig,
     )
 

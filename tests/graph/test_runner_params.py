@@ -7,9 +7,18 @@ import dataclasses
 import os
 from pathlib import Path
 
+import pytest
+
 from sava_ros.cli.graph import format_summary
 from sava_ros.contract import Mode, RunInfo
-from sava_ros.graph.runner import GraphConfig, GraphRun, NodeSummary, params_document, with_rt_preset
+from sava_ros.graph.runner import (
+    RIG_OWN_CPUS,
+    GraphConfig,
+    GraphRun,
+    NodeSummary,
+    params_document,
+    with_rt_preset,
+)
 from sava_ros.models.params import PlantParams
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
 from sava_ros.sim.loops import PlantSummary
@@ -198,16 +207,27 @@ def test_a_serial_rig_gets_its_port_and_the_bag_says_which_rig_ran() -> None:
         RigConfig(DriverRunConfig(backend="serial"), EstimatorRunConfig(mode="realtime"))
 
 
-def test_the_rt_preset_covers_the_rig_nodes() -> None:
+@pytest.mark.parametrize("n_cpus", [1, 2, 4, 8])
+def test_the_rt_preset_covers_the_rig_nodes(n_cpus: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr("sava_ros.graph.runner.os.sched_getaffinity", lambda _pid: set(range(n_cpus)))
     cfg = with_rt_preset(rig_config())
-    assert cfg.rig is not None
-    driver, estimator = cfg.rig.driver.rt, cfg.rig.estimator.rt
-    # the driver is the loop's clock as the plant is: its CPU, top priority, the CPU latency request
-    assert driver.cpus == cfg.controller.rt.cpus and driver.priority == 80 and driver.cpu_dma_latency_us == 0
-    assert driver.priority > estimator.priority >= cfg.controller.rt.priority > 0
+    assert cfg.rig is not None and cfg.recorder is not None
+    driver, estimator, controller, recorder = (
+        cfg.rig.driver.rt,
+        cfg.rig.estimator.rt,
+        cfg.controller.rt,
+        cfg.recorder.rt,
+    )
+    # the driver is the loop's clock as the plant is: the last CPU, top priority, the CPU latency request
+    assert driver.cpus == (n_cpus - 1,) and driver.priority == 80 and driver.cpu_dma_latency_us == 0
+    assert driver.priority > estimator.priority >= controller.priority > 0
     assert estimator.cpu_dma_latency_us == -1 and estimator.lock_memory and estimator.freeze_gc
-    if len(os.sched_getaffinity(0)) > 1:  # driver + controller and the estimator do not fit one CPU together
-        assert set(estimator.cpus).isdisjoint(driver.cpus) and estimator.cpus == cfg.recorder.rt.cpus  # type: ignore[union-attr]
+    assert 0 < recorder.priority < estimator.priority  # keeps every sample, preempts no node of the loop
+    if n_cpus >= RIG_OWN_CPUS:  # each node of the chain on a CPU of its own, the recorder on none of them
+        chain = {*driver.cpus, *controller.cpus, *estimator.cpus}
+        assert len(chain) == 3 and recorder.cpus == (0,) and 0 not in chain
+    else:  # driver + controller and the estimator do not fit one CPU together (on 1 CPU all share it)
+        assert driver.cpus == controller.cpus and estimator.cpus == recorder.cpus == (0,)
     doc = params_document(cfg)
     assert doc["/sava_valve_driver"]["ros__parameters"]["rt"]["priority"] == 80
     assert doc["/sava_estimator"]["ros__parameters"]["rt"]["priority"] == 79

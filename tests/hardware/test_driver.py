@@ -72,3 +72,15 @@ def test_faults_set_the_level_of_the_next_report_only() -> None:
         loop.poll()
         assert loop.report(0.2)[:2] == ("warn", "corrupt: 1 corrupt frame")
         assert loop.report(0.3)[:2] == ("ok", "running")
+
+
+def test_the_backlog_before_the_run_is_dropped_not_published() -> None:
+    params = PlantParams()
+    with SimBackend(params) as sim:
+        for _ in range(5):  # a device that sampled while the node waited for its subscribers
+            sim.write_areas(A, 0.0)
+        loop = DriverLoop(params, sim, command_timeout=TIMEOUT)
+        assert loop.discard_backlog() == 6  # the t = 0 sample and five periods
+        assert loop.poll() == [] and loop.samples == 0
+        loop.write(0.0)
+        assert len(loop.poll()) == 1 and loop.discard_backlog() == 0

@@ -394,6 +394,9 @@ class KalmanEstimator:
             for l2 in {0, self._passive_level[1], len(self._levels[1]) - 1}:
                 self.pattern(self.expected_bits, (l1, l2) if self.options.follow_valves else self._passive_level)
         rest = np.zeros(len(CHANNELS))
+        for j, c in enumerate(MEASURED_INDEX):  # the expected channels only: no pattern solved in vain
+            if not self.expected_bits & (1 << j):
+                rest[c] = np.nan
         for k in range(2):  # the second update runs the latency branch with a previous sample
             self.update(k * self.dt, rest, self._held_areas)
         self.reset()

@@ -8,9 +8,10 @@ closes its bag) and returns a :class:`GraphRun`: every node writes its run summa
 Whenever a bag is recorded, the run's description (:class:`~sava_ros.contract.RunInfo`) goes with it.
 ``single_process`` runs the same nodes on one runtime in one process (:mod:`sava_ros.nodes.graph`).
 
-With a :class:`RigConfig` (``sava graph --rig sim``) the plant is not started: ``sava-valve-driver`` on the
-``sim`` backend with its sensor model stands in for the rig, ``sava-estimator`` completes its state and the
-controller reads ``/sava/state_estimate``; the driver ends the run after ``duration`` of simulated rig time.
+With a :class:`RigConfig` (``sava graph --rig sim|serial``) the plant is not started: ``sava-valve-driver``
+on the ``sim`` backend with its sensor model (or on the ``serial`` backend, a device on a port) stands in for
+the rig, ``sava-estimator`` completes its state and the controller reads ``/sava/state_estimate``; the driver
+ends the run after ``duration`` (of simulated rig time, or of its own ticks on a serial rig).
 That graph runs realtime only (the driver ticks on the wall clock; it has no lockstep protocol).
 
 With a :class:`~sava_ros.runconfig.FoxgloveRunConfig` (``sava graph --foxglove``) ``sava-foxglove`` serves
@@ -39,7 +40,7 @@ from sava_ros.contract import DIAGNOSTICS, STATE_ESTIMATE, Mode, RunInfo
 from sava_ros.errors import GraphError
 from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
-from sava_ros.hardware.options import SimOptions
+from sava_ros.hardware.options import SerialOptions, SimOptions
 from sava_ros.models.params import PlantParams, to_dict
 from sava_ros.runconfig import (
     ControllerRunConfig,
@@ -72,11 +73,25 @@ START_ALLOWANCE_S = 60.0
 
 @dataclass(frozen=True)
 class RigConfig:
-    """``--rig sim``: the valve driver on the simulated rig (its sensor model) and the estimator."""
+    """``--rig``: the valve driver on a rig (``driver.backend``: the simulated one with its sensor model, or a
+    serial device) and the estimator. The options of the driver's backend: ``sim`` or ``serial``."""
 
     driver: DriverRunConfig
-    sim: SimOptions
     estimator: EstimatorRunConfig
+    sim: SimOptions | None = None
+    serial: SerialOptions | None = None
+
+    def __post_init__(self) -> None:
+        options = {"sim": self.sim, "serial": self.serial}
+        if self.driver.backend not in options or options[self.driver.backend] is None:
+            raise GraphError(
+                f"a rig run needs the driver on the sim or serial backend with its options, got "
+                f"backend {self.driver.backend!r}"
+            )
+
+    def backend_options(self) -> tuple[str, Any]:
+        """(the driver's parameter prefix, the backend's options)."""
+        return self.driver.backend, self.sim if self.driver.backend == "sim" else self.serial
 
 
 @dataclass(frozen=True)
@@ -88,13 +103,13 @@ class GraphConfig:
     controller: ControllerRunConfig
     road: RoadRunConfig
     recorder: RecorderRunConfig | None = None  # None: no bag
-    rig: RigConfig | None = None  # None: the plant node; else driver (sim backend) + estimator, no plant
+    rig: RigConfig | None = None  # None: the plant node; else driver (sim or serial backend) + estimator
     foxglove: FoxgloveRunConfig | None = None  # None: no live view
 
     def __post_init__(self) -> None:
         if self.rig is not None and self.mode is not Mode.REALTIME:
             raise GraphError(
-                "--rig sim runs realtime only: the valve driver ticks on the wall clock and has no "
+                "--rig runs realtime only: the valve driver ticks on the wall clock and has no "
                 "lockstep protocol; use --mode realtime (docs/estimation.md section 8)"
             )
 
@@ -112,7 +127,8 @@ class GraphConfig:
             speed_kmh=self.road.speed_kmh,
             seed=self.road.seed,
             mode=self.mode,
-            duration=self.plant.duration,
+            duration=self.plant.duration if self.rig is None else self.rig.driver.duration,
+            rig="" if self.rig is None else self.rig.driver.backend,
         )
 
 
@@ -185,6 +201,10 @@ class GraphRun:
         return {t: c - recorded.get(t, 0) for t, c in sent.items() if c > recorded.get(t, 0)}
 
 
+#: CPUs from which ``--rt`` gives each node of a rig's chain (driver, estimator, controller) its own CPU.
+RIG_OWN_CPUS = 4
+
+
 def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
     """``sava graph --rt``: real-time hygiene for every node (docs/ros_runtime.md has the measured effect).
 
@@ -192,7 +212,14 @@ def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
     this process may use and SCHED_FIFO (plant 80, controller 79); road (70) and recorder (no FIFO: its
     bursts must not starve anyone) get the first CPU; all lock their memory and freeze the garbage
     collector; the plant holds the CPUs out of idle states (``cpu_dma_latency`` 0) while it runs. On a single
-    CPU everyone shares it."""
+    CPU everyone shares it.
+
+    On a rig (``--rig``) the valve driver takes the plant's place (80, the last CPU, ``cpu_dma_latency``);
+    the estimator (79) and the controller (79) each get a CPU of their own from RIG_OWN_CPUS CPUs on
+    (driver, controller, estimator on the last three, recorder on the first); on fewer the estimator takes
+    the first CPU: driver + controller (~0.75 ms of CPU per 1 ms period measured) and the estimator
+    (~0.4 ms) do not fit one CPU together. The recorder gets FIFO 1: below the estimator it may share a
+    CPU with, above the machine's other work, so the bag keeps every sample. docs/estimation.md section 8."""
     cpus = sorted(os.sched_getaffinity(0))
     loop_cpu, side_cpu = (cpus[-1],), (cpus[0],)
 
@@ -202,12 +229,26 @@ def with_rt_preset(cfg: GraphConfig) -> GraphConfig:
         )
         return dataclasses.replace(run, rt=opts)
 
+    rig = cfg.rig
+    recorder_priority = 0
+    controller_cpu = loop_cpu
+    if rig is not None:  # the driver is the rig's clock as the plant is the simulation's
+        estimator_cpu = side_cpu
+        if len(cpus) >= RIG_OWN_CPUS:  # a CPU of its own for each node of the chain
+            controller_cpu, estimator_cpu = (cpus[-2],), (cpus[-3],)
+        rig = dataclasses.replace(
+            rig, driver=rt(rig.driver, loop_cpu, 80, latency=0), estimator=rt(rig.estimator, estimator_cpu, 79)
+        )
+        # below the estimator it may share a CPU with, above the machine's other work: without FIFO the
+        # recorder starved on that CPU and a rig bag lost a third of its samples (measured, load 6)
+        recorder_priority = 1
     return dataclasses.replace(
         cfg,
         plant=rt(cfg.plant, loop_cpu, 80, latency=0),  # one process holds the system-wide request
-        controller=rt(cfg.controller, loop_cpu, 79),
+        controller=rt(cfg.controller, controller_cpu, 79),
         road=rt(cfg.road, side_cpu, 70),
-        recorder=rt(cfg.recorder, side_cpu, 0) if cfg.recorder is not None else None,
+        recorder=rt(cfg.recorder, side_cpu, recorder_priority) if cfg.recorder is not None else None,
+        rig=rig,
         foxglove=rt(cfg.foxglove, side_cpu, 0) if cfg.foxglove is not None else None,
     )
 
@@ -269,8 +310,9 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
         if summary_dir is not None:
             run = dataclasses.replace(run, summary_path=str(summary_dir / f"{key}.json"))
         doc[f"/{NODE_NAMES[key]}"] = {"ros__parameters": _flat(run)}
-    if cfg.rig is not None:  # the driver declares the sim backend's options under "sim."
-        doc[f"/{NODE_NAMES['valve_driver']}"]["ros__parameters"]["sim"] = _flat(cfg.rig.sim)
+    if cfg.rig is not None:  # the driver declares its backend's options under "sim." or "serial."
+        prefix, options = cfg.rig.backend_options()
+        doc[f"/{NODE_NAMES['valve_driver']}"]["ros__parameters"][prefix] = _flat(options)
     return doc
 
 
@@ -348,7 +390,7 @@ def run_graph(
     if cfg.recorder is not None and Path(cfg.recorder.path).exists() and any(Path(cfg.recorder.path).iterdir()):
         raise GraphError(f"bag directory {cfg.recorder.path} exists and is not empty; choose a new --bag name")
     if cfg.rig is not None and single_process:
-        raise GraphError("--rig sim runs as separate processes only; drop --single-process")
+        raise GraphError("--rig runs as separate processes only; drop --single-process")
     if cfg.foxglove is not None:
         check_port_free(cfg.foxglove.host, cfg.foxglove.port)
     duration = cfg.rig.driver.duration if cfg.rig is not None else cfg.plant.duration

@@ -7,9 +7,18 @@ import dataclasses
 import os
 from pathlib import Path
 
+import pytest
+
 from sava_ros.cli.graph import format_summary
 from sava_ros.contract import Mode, RunInfo
-from sava_ros.graph.runner import GraphConfig, GraphRun, NodeSummary, params_document, with_rt_preset
+from sava_ros.graph.runner import (
+    RIG_OWN_CPUS,
+    GraphConfig,
+    GraphRun,
+    NodeSummary,
+    params_document,
+    with_rt_preset,
+)
 from sava_ros.models.params import PlantParams
 from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RecorderRunConfig, RoadRunConfig
 from sava_ros.sim.loops import PlantSummary
@@ -150,7 +159,9 @@ def test_rig_sim_graph_runs_driver_and_estimator_instead_of_the_plant(tmp_path: 
     from sava_ros.hardware.options import SimOptions
     from sava_ros.runconfig import DriverRunConfig, EstimatorRunConfig
 
-    rig = RigConfig(DriverRunConfig(duration=2.0), SimOptions(sensor_model="rig"), EstimatorRunConfig(mode="realtime"))
+    rig = RigConfig(
+        DriverRunConfig(duration=2.0), EstimatorRunConfig(mode="realtime"), sim=SimOptions(sensor_model="rig")
+    )
     cfg = dataclasses.replace(config(True, "realtime"), rig=rig)
     assert node_order(cfg) == ["recorder", "controller", "estimator", "valve_driver"]
     doc = params_document(cfg, tmp_path)
@@ -163,3 +174,61 @@ def test_rig_sim_graph_runs_driver_and_estimator_instead_of_the_plant(tmp_path: 
     assert doc["/sava_estimator"]["ros__parameters"]["summary_path"] == str(tmp_path / "estimator.json")
     with pytest.raises(GraphError, match="realtime only"):
         dataclasses.replace(config(True, "lockstep"), rig=rig)
+
+
+def rig_config(backend: str = "sim") -> GraphConfig:
+    from sava_ros.graph.runner import RigConfig
+    from sava_ros.hardware.options import SerialOptions, SimOptions
+    from sava_ros.runconfig import DriverRunConfig, EstimatorRunConfig
+
+    rig = RigConfig(
+        DriverRunConfig(backend=backend, duration=2.5),
+        EstimatorRunConfig(mode="realtime"),
+        sim=SimOptions(sensor_model="rig") if backend == "sim" else None,
+        serial=SerialOptions(port="/dev/pts/9") if backend == "serial" else None,
+    )
+    return dataclasses.replace(config(True, "realtime"), rig=rig)
+
+
+def test_a_serial_rig_gets_its_port_and_the_bag_says_which_rig_ran() -> None:
+    import pytest
+
+    from sava_ros.errors import GraphError
+    from sava_ros.graph.runner import RigConfig
+    from sava_ros.runconfig import DriverRunConfig, EstimatorRunConfig
+
+    cfg = rig_config("serial")
+    driver = params_document(cfg)["/sava_valve_driver"]["ros__parameters"]
+    assert driver["backend"] == "serial" and driver["serial"]["port"] == "/dev/pts/9" and "sim" not in driver
+    info = RunInfo.from_json(params_document(cfg)["/sava_recorder"]["ros__parameters"]["run_info"])
+    assert info.rig == "serial" and info.duration == 2.5  # the driver's duration: there is no plant
+    assert RunInfo.from_json(params_document(config(True))["/sava_recorder"]["ros__parameters"]["run_info"]).rig == ""
+    with pytest.raises(GraphError, match="sim or serial backend"):
+        RigConfig(DriverRunConfig(backend="serial"), EstimatorRunConfig(mode="realtime"))
+
+
+@pytest.mark.parametrize("n_cpus", [1, 2, 4, 8])
+def test_the_rt_preset_covers_the_rig_nodes(n_cpus: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr("sava_ros.graph.runner.os.sched_getaffinity", lambda _pid: set(range(n_cpus)))
+    cfg = with_rt_preset(rig_config())
+    assert cfg.rig is not None and cfg.recorder is not None
+    driver, estimator, controller, recorder = (
+        cfg.rig.driver.rt,
+        cfg.rig.estimator.rt,
+        cfg.controller.rt,
+        cfg.recorder.rt,
+    )
+    # the driver is the loop's clock as the plant is: the last CPU, top priority, the CPU latency request
+    assert driver.cpus == (n_cpus - 1,) and driver.priority == 80 and driver.cpu_dma_latency_us == 0
+    assert driver.priority > estimator.priority >= controller.priority > 0
+    assert estimator.cpu_dma_latency_us == -1 and estimator.lock_memory and estimator.freeze_gc
+    assert 0 < recorder.priority < estimator.priority  # keeps every sample, preempts no node of the loop
+    if n_cpus >= RIG_OWN_CPUS:  # each node of the chain on a CPU of its own, the recorder on none of them
+        chain = {*driver.cpus, *controller.cpus, *estimator.cpus}
+        assert len(chain) == 3 and recorder.cpus == (0,) and 0 not in chain
+    else:  # driver + controller and the estimator do not fit one CPU together (on 1 CPU all share it)
+        assert driver.cpus == controller.cpus and estimator.cpus == recorder.cpus == (0,)
+    doc = params_document(cfg)
+    assert doc["/sava_valve_driver"]["ros__parameters"]["rt"]["priority"] == 80
+    assert doc["/sava_estimator"]["ros__parameters"]["rt"]["priority"] == 79
+    assert doc["/sava_estimator"]["ros__parameters"]["rt"]["lock_memory"] is True

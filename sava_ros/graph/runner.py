@@ -16,7 +16,9 @@ That graph runs realtime only (the driver ticks on the wall clock; it has no loc
 
 With a :class:`~sava_ros.runconfig.FoxgloveRunConfig` (``sava graph --foxglove``) ``sava-foxglove`` serves
 every topic live to the Foxglove app, always as a process of its own (with ``single_process`` too: a viewer
-must not share the control loop's runtime); nothing in the graph waits for it or for its clients.
+must not share the control loop's runtime). The nodes count its subscriptions among those they wait for
+at the start (as the recorder's), so a viewer sees the run from its first step; nothing ever waits for a
+client.
 """
 
 from __future__ import annotations

@@ -28,7 +28,6 @@ import dataclasses
 import json
 import signal
 from dataclasses import dataclass
-from enum import StrEnum
 
 import numpy as np
 
@@ -38,17 +37,10 @@ from sava_ros.models.params import PlantParams, from_dict, to_dict
 from sava_ros.plant import kernels as K
 from sava_ros.plant.step import pack
 from sava_ros.timebase import NS_PER_S as NS_PER_S  # re-exported: the contract is where nodes look
+from sava_ros.timebase import Mode as Mode  # re-exported: defined with the time base, costs no numpy
 from sava_ros.timebase import ns_from_s as ns_from_s
 from sava_ros.timebase import ns_from_stamp as ns_from_stamp
 from sava_ros.timebase import s_from_ns as s_from_ns
-
-
-class Mode(StrEnum):
-    """How the graph keeps time: ``lockstep`` (sim time carried by the stamps; every period waits for its
-    messages, so a run equals the offline simulation bit for bit) or ``realtime`` (wall clock, for HIL)."""
-
-    LOCKSTEP = "lockstep"
-    REALTIME = "realtime"
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,8 @@ them); the core computes in float seconds. Convert only with these helpers (the 
 
 from __future__ import annotations
 
+from enum import StrEnum
+
 NS_PER_S = 1_000_000_000
 
 
@@ -22,3 +24,11 @@ def s_from_ns(ns: float) -> float:
 def ns_from_stamp(sec: int, nanosec: int) -> int:
     """Integer nanoseconds of a ``builtin_interfaces/Time`` (sec, nanosec), exact."""
     return int(sec) * NS_PER_S + int(nanosec)
+
+
+class Mode(StrEnum):
+    """How the graph keeps time: ``lockstep`` (sim time carried by the stamps; every period waits for its
+    messages, so a run equals the offline simulation bit for bit) or ``realtime`` (wall clock, for HIL)."""
+
+    LOCKSTEP = "lockstep"
+    REALTIME = "realtime"

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from sava_ros.control.base import Case
+from sava_ros.control.case import Case
 from sava_ros.models.layout import ModelKind
 
 

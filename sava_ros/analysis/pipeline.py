@@ -5,18 +5,16 @@ The CLI and the benchmark call :func:`reproduce`; everything it does is in the p
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-
-from tqdm import tqdm
 
 from sava_ros.analysis.estimation import ESTIMATOR_TABLES, estimator_rows, write_estimator
 from sava_ros.analysis.experiments import ExperimentConfig, RunKey, plan, run_experiments
 from sava_ros.analysis.report import prepare_out, write_outputs
 from sava_ros.analysis.reproduction import Reproduction, summarise
 from sava_ros.analysis.sensitivity import VARIANTS, MapLike, count_runs, run_sensitivity
+from sava_ros.progress import progress_bar
 
 
 @dataclass(frozen=True)
@@ -49,7 +47,7 @@ def reproduce(
     variants = VARIANTS if sensitivity else ()
     n_est = len(ESTIMATOR_TABLES) if estimator else 0
     total = len(keys) + count_runs(variants) + n_est
-    bar = tqdm(total=total, unit="run", desc="reproduce", file=sys.stderr, disable=not progress)
+    bar = progress_bar(total, desc="reproduce", unit="run", enabled=None if progress else False)
 
     def tick(_key: RunKey) -> None:
         bar.update(1)

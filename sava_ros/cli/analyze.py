@@ -7,15 +7,15 @@ import sys
 import time
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sava_ros.analysis.paper import Road
-from sava_ros.analysis.recorded import RecordedRun, RecordedRunWarning, load_recorded_run
-from sava_ros.analysis.replay import analyze
-from sava_ros.analysis.replay_report import write_outputs
-from sava_ros.analysis.report import prepare_out
-from sava_ros.control.base import parse_case
+from sava_ros.control.case import parse_case
 from sava_ros.control.registry import CONTROLLERS
-from sava_ros.models.params import PlantParams, load_params
+
+if TYPE_CHECKING:
+    from sava_ros.analysis.recorded import RecordedRun
+    from sava_ros.models.params import PlantParams
 
 
 def params_option(p: argparse.ArgumentParser) -> None:
@@ -30,6 +30,9 @@ def params_option(p: argparse.ArgumentParser) -> None:
 
 def load_run(path: Path, params_file: Path | None, command: str) -> RecordedRun:
     """Load a bag, printing its damage warnings as ``sava COMMAND: warning: ...`` lines on stderr."""
+    from sava_ros.analysis.recorded import RecordedRunWarning, load_recorded_run
+    from sava_ros.models.params import load_params
+
     params: PlantParams | None = load_params(params_file) if params_file is not None else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RecordedRunWarning)  # printed below in the CLI's format instead
@@ -76,6 +79,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sava_ros.analysis.replay import analyze
+    from sava_ros.analysis.replay_report import write_outputs
+    from sava_ros.analysis.report import prepare_out
+
     start = time.perf_counter()
     out = prepare_out(args.out)
     cases = None if args.cases is None else [parse_case(c) for c in args.cases]

@@ -10,7 +10,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from sava_ros.bag import export_csv, format_info, info, repair
 from sava_ros.cli.analyze import load_run, params_option
 from sava_ros.control.registry import CONTROLLERS
 
@@ -19,6 +18,8 @@ EXIT_MISMATCH = 1
 
 
 def _info(args: argparse.Namespace) -> int:
+    from sava_ros.bag import format_info, info
+
     result = info(args.path)
     print(format_info(result), end="")
     error = result.error()
@@ -28,12 +29,16 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
+    from sava_ros.bag import export_csv
+
     for path in export_csv(args.path, args.csv):
         print(path)
     return 0
 
 
 def _repair(args: argparse.Namespace) -> int:
+    from sava_ros.bag import repair
+
     report = repair(args.path, keep_original=not args.no_backup)
     for f in report.files:
         state = "rewritten" if f.rewritten else "sound, kept"
@@ -76,7 +81,7 @@ def _play(args: argparse.Namespace) -> int:
 
 def _verify(args: argparse.Namespace) -> int:
     from sava_ros.analysis.verify import compare_commands, describe, matching_controllers, verify_controller
-    from sava_ros.control.base import parse_case
+    from sava_ros.control.case import parse_case
 
     run = load_run(args.path, args.params, "bag verify-controller")
     if run.timing.mode != "lockstep":

@@ -6,22 +6,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
-from sava_ros.contract import Mode
-from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
-from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, run_graph, with_rt_preset
-from sava_ros.hardware.options import SimOptions
-from sava_ros.road import make_road
-from sava_ros.runconfig import (
-    ControllerRunConfig,
-    DriverRunConfig,
-    EstimatorRunConfig,
-    PlantRunConfig,
-    RecorderRunConfig,
-    RoadRunConfig,
-)
+from sava_ros.progress import WallClockStatus, echo
+from sava_ros.timebase import Mode
+
+if TYPE_CHECKING:
+    from sava_ros.graph.runner import GraphConfig, GraphRun
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -59,10 +52,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--command-timeout",
         type=float,
-        default=PlantRunConfig.command_timeout,
-        help="plant watchdog [s] (default %(default)s)",
+        default=None,
+        help="plant watchdog [s] (default: the plant's command_timeout parameter, docs/node_parameters.md)",
     )
     p.add_argument("--quiet", action="store_true", help="do not echo the nodes' logs")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no live status line (shown only when stderr is a terminal: wall time of the run, against "
+        "--duration in realtime)",
+    )
     p.add_argument(
         "--allow-degraded",
         action="store_true",
@@ -73,6 +72,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> GraphConfig:
+    from sava_ros.control.registry import make_controller
+    from sava_ros.graph.runner import GraphConfig, RigConfig, with_rt_preset
+    from sava_ros.hardware.options import SimOptions
+    from sava_ros.road import make_road
+    from sava_ros.runconfig import (
+        ControllerRunConfig,
+        DriverRunConfig,
+        EstimatorRunConfig,
+        PlantRunConfig,
+        RecorderRunConfig,
+        RoadRunConfig,
+    )
+
+    timeout = PlantRunConfig.command_timeout if args.command_timeout is None else args.command_timeout
     params = params_from_args(args)
     make_controller(args.controller, params, args.case)  # fail here, not in a node, on a bad name
     make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
@@ -90,15 +103,15 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
             driver=DriverRunConfig(
                 backend="sim",
                 rate_hz=params.integration.control_rate_hz,
-                command_timeout=args.command_timeout,
+                command_timeout=timeout,
                 duration=args.duration,
             ),
             sim=sim,
-            estimator=EstimatorRunConfig(mode=mode, command_timeout=args.command_timeout),
+            estimator=EstimatorRunConfig(mode=mode, command_timeout=timeout),
         )
     cfg = GraphConfig(
         params=params,
-        plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=args.command_timeout),
+        plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=timeout),
         controller=ControllerRunConfig(mode=mode, controller=args.controller, case=args.case),
         road=RoadRunConfig(
             mode=mode,
@@ -160,14 +173,24 @@ def format_summary(run: GraphRun) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sava_ros.graph.runner import run_graph
+
     cfg = config_from_args(args)
     if args.bag is not None:
         try:
             args.bag.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
-    sink = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    result = run_graph(cfg, sink=sink, single_process=args.single_process)
+    realtime = cfg.mode is Mode.REALTIME
+    status = WallClockStatus(
+        desc=f"sava graph ({cfg.mode.value})",
+        total=args.duration if realtime else None,  # lockstep runs as fast as the graph allows
+        postfix="" if realtime else f"for {args.duration:g} s simulated",
+        enabled=False if args.no_progress else None,
+    )
+    sink = (lambda line: None) if args.quiet else (lambda line: echo(line, status.bar))
+    with status:
+        result = run_graph(cfg, sink=sink, single_process=args.single_process)
     print(format_summary(result))
     if args.bag is not None:
         from sava_ros.bag import format_info, info

@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sava_ros.analysis.experiments import ExperimentConfig
-from sava_ros.analysis.pipeline import reproduce
 from sava_ros.cli.sweep import add_engine_arguments
-from sava_ros.studies.engine import open_engine
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,6 +25,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sava_ros.analysis.experiments import ExperimentConfig
+    from sava_ros.analysis.pipeline import reproduce
+    from sava_ros.studies.engine import open_engine
+
     config = ExperimentConfig.quick(seed=args.seed) if args.quick else ExperimentConfig(seed=args.seed)
     # The sensitivity variants run on the study engine; the results are the same as in one process.
     with open_engine(workers=args.workers, scheduler=args.scheduler) as engine:

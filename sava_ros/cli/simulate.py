@@ -1,24 +1,27 @@
-"""``sava simulate``: one offline run of the plant with a controller on a road, written to CSV or NPZ."""
+"""``sava simulate``: one offline run of the plant with a controller on a road, written to CSV or NPZ.
+
+Like every subcommand module, it imports numpy and the simulator inside :func:`run`, so that building the
+parser (``sava --help``) stays fast (tests/cli/test_lazy_imports.py).
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from sava_ros.contract import CHANNELS
-from sava_ros.control.base import Case, Controller
-from sava_ros.control.registry import CONTROLLERS, make_controller
+from sava_ros.control.case import Case
+from sava_ros.control.registry import CONTROLLERS
 from sava_ros.errors import SavaError
-from sava_ros.estimation.kalman import KalmanEstimator
-from sava_ros.estimation.model import MEASURED
-from sava_ros.estimation.sensors import SensorModel
 from sava_ros.models.layout import ModelKind
-from sava_ros.models.params import PlantParams, load_params
-from sava_ros.road import make_road, road_specs
-from sava_ros.road.base import RoadProfile
-from sava_ros.sim.simulate import EstimatedRun, simulate, simulate_estimated
+from sava_ros.road.registry import road_specs
+
+if TYPE_CHECKING:
+    from sava_ros.control.base import Controller
+    from sava_ros.estimation.sensors import SensorModel
+    from sava_ros.models.params import PlantParams
+    from sava_ros.road.base import RoadProfile
+    from sava_ros.sim.simulate import EstimatedRun
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
@@ -48,6 +51,8 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def params_from_args(args: argparse.Namespace) -> PlantParams:
+    from sava_ros.models.params import PlantParams, load_params
+
     base = load_params(args.params) if args.params else PlantParams()
     return base.replace(model=ModelKind(args.model))
 
@@ -77,6 +82,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from sava_ros.control.registry import make_controller
+    from sava_ros.road import make_road
+    from sava_ros.sim.simulate import simulate
+
     params = params_from_args(args)
     road = make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
     controller = make_controller(args.controller, params, args.case)
@@ -122,25 +133,35 @@ def run_estimated(
     params: PlantParams, road: RoadProfile, controller: Controller, args: argparse.Namespace, meta: dict[str, object]
 ) -> EstimatedRun:
     """The run with sensor model -> Kalman filter -> controller in the loop (default sensor model)."""
+    from sava_ros.contract import CHANNELS
+    from sava_ros.estimation.kalman import KalmanEstimator
+    from sava_ros.estimation.model import MEASURED
+    from sava_ros.sim.simulate import simulate_estimated
+
     dropped = tuple(c for c in args.drop_channels.split(",") if c)
     unknown = [c for c in dropped if c not in CHANNELS]
     if unknown:
         raise SavaError(f"--drop-channels: unknown channel {unknown[0]!r}; valid: {', '.join(CHANNELS)}")
-    sensors = DroppedChannels(params, dropped, seed=args.seed)
+    sensors = dropped_channels(params, dropped, seed=args.seed)
     estimator = KalmanEstimator(params, channels=tuple(c for c in MEASURED if c not in dropped))
     return simulate_estimated(
         params, road, controller, duration=args.duration, estimator=estimator, sensors=sensors, meta=meta
     )
 
 
-class DroppedChannels(SensorModel):
-    """The default sensor model of a rig that lacks some channels (NaN)."""
+def dropped_channels(params: PlantParams, dropped: tuple[str, ...], *, seed: int) -> SensorModel:
+    """The default sensor model of a rig that lacks the ``dropped`` channels (NaN)."""
+    import numpy as np
 
-    def __init__(self, params: PlantParams, dropped: tuple[str, ...], *, seed: int) -> None:
-        super().__init__(params, seed=seed)
-        self._dropped = [CHANNELS.index(c) for c in dropped]
+    from sava_ros.contract import CHANNELS
+    from sava_ros.estimation.sensors import SensorModel
 
-    def measure(self, x: np.ndarray, road: tuple[float, float]) -> np.ndarray:
-        y = super().measure(x, road)
-        y[self._dropped] = np.nan
-        return y
+    indices = [CHANNELS.index(c) for c in dropped]
+
+    class DroppedChannels(SensorModel):
+        def measure(self, x: np.ndarray, road: tuple[float, float]) -> np.ndarray:
+            y = super().measure(x, road)
+            y[indices] = np.nan
+            return y
+
+    return DroppedChannels(params, seed=seed)

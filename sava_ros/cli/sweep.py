@@ -6,10 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from sava_ros.studies.engine import open_engine
-from sava_ros.studies.spec import load_spec
-from sava_ros.studies.sweep import run_sweep
-
 
 def add_engine_arguments(p: argparse.ArgumentParser) -> None:
     """--workers / --scheduler, shared by every command that runs on the study engine."""
@@ -34,6 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sava_ros.studies.engine import open_engine
+    from sava_ros.studies.spec import load_spec
+    from sava_ros.studies.sweep import run_sweep
+
     spec = load_spec(args.spec)  # every point is checked before a cluster starts
     try:
         with open_engine(workers=args.workers, scheduler=args.scheduler) as engine:

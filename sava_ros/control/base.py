@@ -2,47 +2,18 @@
 
 from __future__ import annotations
 
-from enum import StrEnum
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from sava_ros.control import laws as L
+from sava_ros.control.case import Case as Case  # re-exported: the controllers' home
+from sava_ros.control.case import parse_case as parse_case
 from sava_ros.errors import ControlError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, layout_for
 from sava_ros.models.params import PlantParams
 from sava_ros.plant.step import body_velocities, pack
-
-
-class Case(StrEnum):
-    """The paper's four configurations (§5.1): which SAVA is controlled; the other is held passive."""
-
-    PASSIVE = "passive"  # 1: passive suspension / passive seat
-    SEAT = "seat"  # 2: passive suspension / SAVA seat
-    SUSPENSION = "suspension"  # 3: SAVA suspension / passive seat
-    BOTH = "both"  # 4: SAVA suspension / SAVA seat
-
-    @property
-    def number(self) -> int:
-        return {Case.PASSIVE: 1, Case.SEAT: 2, Case.SUSPENSION: 3, Case.BOTH: 4}[self]
-
-    @property
-    def controlled(self) -> tuple[bool, bool]:
-        """(seat valve controlled, suspension valve controlled)."""
-        return (self in (Case.SEAT, Case.BOTH), self in (Case.SUSPENSION, Case.BOTH))
-
-
-def parse_case(value: Case | str | int) -> Case:
-    if isinstance(value, Case):
-        return value
-    by_number = {c.number: c for c in Case}
-    try:
-        return by_number[int(value)] if str(value).isdigit() else Case(str(value))
-    except (KeyError, ValueError) as err:
-        raise ControlError(
-            f"unknown case {value!r}; use one of passive, seat, suspension, both (or 1-4 as in the paper)"
-        ) from err
 
 
 @runtime_checkable

@@ -1,24 +1,42 @@
-"""Registry of controllers by name: the CLI, the controller node and the experiments build them here."""
+"""Registry of controllers by name: the CLI, the controller node and the experiments build them here.
+
+The built-in factories import their module on first call, so the names (the CLI's choices and help) cost
+no numpy/scipy.
+"""
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from sava_ros.control.base import Case, Controller, FixedValves, parse_case
-from sava_ros.control.baselines import ClippedSkyhook, OnOffGroundhook, OnOffSkyhook
-from sava_ros.control.lyapunov import LyapunovBistate
+from sava_ros.control.case import Case, parse_case
 from sava_ros.errors import ControlError
-from sava_ros.models.params import PlantParams
 
-ControllerFactory = Callable[..., Controller]
+if TYPE_CHECKING:
+    from sava_ros.control.base import Controller
+    from sava_ros.models.params import PlantParams
+
+ControllerFactory = Callable[..., "Controller"]
+
+
+def _lazy(module: str, cls: str) -> ControllerFactory:
+    """A factory that imports ``sava_ros.control.MODULE`` when a controller is first built."""
+
+    def factory(*args: Any, **kwargs: Any) -> Controller:
+        built: Controller = getattr(importlib.import_module(f"sava_ros.control.{module}"), cls)(*args, **kwargs)
+        return built
+
+    factory.__qualname__ = factory.__name__ = cls
+    return factory
+
 
 CONTROLLERS: dict[str, ControllerFactory] = {
-    "lyapunov": LyapunovBistate,
-    "passive": FixedValves,
-    "skyhook": OnOffSkyhook,
-    "groundhook": OnOffGroundhook,
-    "skyhook-continuous": ClippedSkyhook,
+    "lyapunov": _lazy("lyapunov", "LyapunovBistate"),
+    "passive": _lazy("base", "FixedValves"),
+    "skyhook": _lazy("baselines", "OnOffSkyhook"),
+    "groundhook": _lazy("baselines", "OnOffGroundhook"),
+    "skyhook-continuous": _lazy("baselines", "ClippedSkyhook"),
 }
 
 
@@ -34,5 +52,7 @@ def make_controller(name: str, params: PlantParams, case: Case | str | int = Cas
         raise ControlError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}") from None
     case = parse_case(case)
     if case is Case.PASSIVE:
+        from sava_ros.control.base import FixedValves
+
         return FixedValves(params, case)
     return factory(params, case, **options)

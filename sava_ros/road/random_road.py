@@ -42,11 +42,8 @@ from sava_ros.road.base import (
     check_non_negative,
     check_positive,
 )
-
-#: ISO 8608 reference spatial frequency n0 [cycles/m].
-ISO8608_N0 = 0.1
-#: ISO 8608 class -> G_d(n0) [m^3], the geometric mean of each class (C = 256e-6, x4 per class).
-ISO8608_GD_N0: dict[str, float] = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
+from sava_ros.road.iso8608 import ISO8608_GD_N0 as ISO8608_GD_N0  # re-exported: where the PSD is
+from sava_ros.road.iso8608 import ISO8608_N0 as ISO8608_N0
 
 
 def iso8608_velocity_psd(road_class: str, speed: float) -> float:

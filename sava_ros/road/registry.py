@@ -11,15 +11,15 @@ import dataclasses
 import math
 from collections.abc import Callable
 from functools import partial
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sava_ros.errors import RoadError
-from sava_ros.road.base import RoadProfile
-from sava_ros.road.measured import CsvRoad
-from sava_ros.road.random_road import ISO8608_GD_N0, ISO8608Road, WhiteNoiseRoad
-from sava_ros.road.swell import RideSwell
+from sava_ros.road.iso8608 import ISO8608_GD_N0
 
-RoadConstructor = Callable[..., RoadProfile]
+if TYPE_CHECKING:  # the profiles are imported when one is built: the names cost no numpy/scipy
+    from sava_ros.road.base import RoadProfile
+
+RoadConstructor = Callable[..., "RoadProfile"]
 
 #: Speeds a road can be driven at [km/h]: a standing car has no road input, 300 km/h is beyond any test.
 MAX_SPEED_KMH = 300.0
@@ -37,15 +37,21 @@ def _build(cls: type, fixed: dict[str, Any], overrides: dict[str, Any]) -> RoadP
 
 def _swell(*, speed: float, duration: float, seed: int, **overrides: Any) -> RoadProfile:
     # Closed form: duration and seed do not apply.
+    from sava_ros.road.swell import RideSwell
+
     return _build(RideSwell, {"speed": speed}, overrides)
 
 
 def _white_noise(*, speed: float, duration: float, seed: int, **overrides: Any) -> RoadProfile:
     # The level g_v is a time-domain PSD, so the speed does not enter (use iso8608-* for a speed-scaled road).
+    from sava_ros.road.random_road import WhiteNoiseRoad
+
     return _build(WhiteNoiseRoad, {"duration": duration, "seed": seed}, overrides)
 
 
 def _iso8608(*, road_class: str, speed: float, duration: float, seed: int, **overrides: Any) -> RoadProfile:
+    from sava_ros.road.random_road import ISO8608Road
+
     fixed = {"road_class": road_class, "speed": speed, "duration": duration, "seed": seed}
     return _build(ISO8608Road, fixed, overrides)
 
@@ -54,6 +60,8 @@ def _csv(*, speed: float, duration: float, seed: int, **overrides: Any) -> RoadP
     # The record's own length sets the duration; the road is flat after it.
     if "path" not in overrides:
         raise RoadError("a csv road needs a file: use the spec 'csv:PATH'")
+    from sava_ros.road.measured import CsvRoad
+
     return _build(CsvRoad, {"speed": speed}, overrides)
 
 

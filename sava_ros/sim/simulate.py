@@ -22,6 +22,7 @@ from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams
 from sava_ros.plant import kernels as K
 from sava_ros.plant.step import advance, body_velocities, initial_state, pack
+from sava_ros.progress import Bar, progress_bar
 from sava_ros.road.base import RoadProfile
 from sava_ros.sim.result import SimResult
 
@@ -126,20 +127,9 @@ def simulate(
     return SimResult(params=params, t=t, x=xs, cmd=cmds, road=rs, meta=info)
 
 
-class _NoBar:
-    def update(self, n: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _progress(total: int, enabled: bool) -> Any:
-    if not enabled:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="step", desc="simulate", leave=False)
+def _progress(total: int, enabled: bool) -> Bar:
+    # enabled: when someone watches (a terminal); a log file gets no bar
+    return progress_bar(total, desc="simulate", unit="step", enabled=None if enabled else False)
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -35,6 +34,7 @@ from sava_ros.control.base import Case, parse_case
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError, StudyError
 from sava_ros.models.layout import ModelKind
+from sava_ros.progress import progress_bar
 from sava_ros.road import make_road
 from sava_ros.sim.result import SimResult
 from sava_ros.sim.simulate import simulate
@@ -211,8 +211,6 @@ def run_sweep(
     """Run the points not yet in ``out`` and write results.parquet, results.csv, report.md and the plots.
 
     ``on_rows`` is called with each finished batch after it is on disk (tests stop a sweep from it)."""
-    from tqdm import tqdm
-
     start = time.perf_counter()
     out = prepare_out(out)
     _check_manifest(out, spec, resume)
@@ -221,8 +219,8 @@ def run_sweep(
     todo = [pt for pt in spec.points() if pt.index not in done]
     size = batch_size(len(todo), engine.n_workers, spec.base.duration, spec.batch)
     batches = [todo[i : i + size] for i in range(0, len(todo), size)]
-    # disable=None: a bar on a terminal, nothing in a log file or a CI job
-    bar = tqdm(total=len(todo), unit="point", desc="sweep", file=sys.stderr, disable=None if progress else True)
+    # a bar on a terminal, nothing in a log file or a CI job
+    bar = progress_bar(len(todo), desc="sweep", unit="point", enabled=None if progress else False)
     try:
         with rows_path.open("a", encoding="utf-8") as f:
             for batch_rows in engine.as_completed(run_batch, batches):

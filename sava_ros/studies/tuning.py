@@ -18,7 +18,6 @@ from __future__ import annotations
 import datetime as _dt
 import subprocess
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +31,7 @@ from sava_ros.models.layout import layout_for
 from sava_ros.models.params import PlantParams
 from sava_ros.road import make_road
 from sava_ros.sim.simulate import simulate
+from sava_ros.studies.settings import TuneSettings as TuneSettings  # re-exported: the settings of tune()
 
 #: Allowed tyre-force RMS increase over passive before the penalty starts (handling must not suffer).
 TIRE_MARGIN = 0.05
@@ -40,16 +40,6 @@ RATTLE_PENALTY = 10.0
 #: Search box of log10 of each weight.
 LOG_BOUNDS = (-4.0, 4.0)
 TUNE_CASES = (Case.SEAT, Case.SUSPENSION, Case.BOTH)
-
-
-@dataclass(frozen=True)
-class TuneSettings:
-    swell_duration: float = 5.0  # s
-    noise_duration: float = 20.0  # s
-    speed_kmh: float = 50.0
-    seed: int = 0
-    maxiter: int = 25
-    popsize: int = 12
 
 
 def _metrics(r: Any) -> tuple[float, float, float, float]:
@@ -111,13 +101,15 @@ def tune(
     *,
     base: PlantParams | None = None,
     progress: Callable[[str], None] | None = None,
+    on_generation: Callable[[str, float], None] | None = None,
     workers: MapLike | None = None,
 ) -> LyapunovGains:
     """Tuned weights for each model, with provenance (objective, roads, seed, code revision).
 
     ``workers`` (a map such as the study engine's) evaluates each generation in parallel; the population
     is then updated once per generation ('deferred', which scipy requires for parallel evaluation), so the
-    result depends on the seed alone, not on the map or the number of workers."""
+    result depends on the seed alone, not on the map or the number of workers. ``on_generation(model, J)``
+    is called after each generation with the best objective so far (the CLI's progress bar)."""
     settings = settings or TuneSettings()
     weights: dict[str, tuple[float, ...]] = {}
     scores: dict[str, dict[str, float]] = {}
@@ -126,6 +118,11 @@ def tune(
         J = objective_function(params, settings)
         n = layout_for(model).n_paper
         start = J(np.zeros(n))
+
+        def generation(intermediate_result: scipy.optimize.OptimizeResult, model: str = model) -> None:
+            if on_generation is not None:  # scipy passes the result object to a parameter of this name
+                on_generation(model, float(intermediate_result.fun))
+
         res = scipy.optimize.differential_evolution(
             J,
             [LOG_BOUNDS] * n,
@@ -136,6 +133,7 @@ def tune(
             tol=1e-4,
             init="sobol",
             x0=np.zeros(n),
+            callback=generation,
             **({} if workers is None else {"workers": workers, "updating": "deferred"}),
         )
         weights[model] = tuple(float(f"{w:.6g}") for w in 10.0**res.x)

@@ -95,6 +95,16 @@ def code_revision() -> str:
         return "unknown"
 
 
+def _generation_callback(model: str, report: Callable[[str, float], None]) -> Callable[[Any], None]:
+    """A differential_evolution callback reporting ``(model, best J)``; scipy passes the intermediate
+    result object only to a callback whose single parameter has this name."""
+
+    def callback(intermediate_result: scipy.optimize.OptimizeResult) -> None:
+        report(model, float(intermediate_result.fun))
+
+    return callback
+
+
 def tune(
     models: tuple[str, ...] = ("lumped", "iso"),
     settings: TuneSettings | None = None,
@@ -119,10 +129,6 @@ def tune(
         n = layout_for(model).n_paper
         start = J(np.zeros(n))
 
-        def generation(intermediate_result: scipy.optimize.OptimizeResult, model: str = model) -> None:
-            if on_generation is not None:  # scipy passes the result object to a parameter of this name
-                on_generation(model, float(intermediate_result.fun))
-
         res = scipy.optimize.differential_evolution(
             J,
             [LOG_BOUNDS] * n,
@@ -133,7 +139,7 @@ def tune(
             tol=1e-4,
             init="sobol",
             x0=np.zeros(n),
-            callback=generation,
+            callback=None if on_generation is None else _generation_callback(model, on_generation),
             **({} if workers is None else {"workers": workers, "updating": "deferred"}),
         )
         weights[model] = tuple(float(f"{w:.6g}") for w in 10.0**res.x)

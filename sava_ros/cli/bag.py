@@ -9,9 +9,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sava_ros.cli.analyze import load_run, params_option
 from sava_ros.control.registry import CONTROLLERS
+from sava_ros.progress import echo, progress_bar
+
+if TYPE_CHECKING:
+    from sava_ros.bag import BagMessage
 
 #: Exit code of verify-controller when a command differs (2 is a user error, as everywhere in the CLI).
 EXIT_MISMATCH = 1
@@ -64,7 +69,19 @@ def _play(args: argparse.Namespace) -> int:
         wait_for_subscribers=args.wait_for_subscribers,
         wait_timeout=args.wait_timeout,
     )
-    report = play_bag(args.path, options, announce=lambda line: print(line, flush=True))
+    bar = progress_bar(None, desc="sava bag play", unit="msg", enabled=False if args.no_progress else None)
+    first_ns: list[int] = []  # log time of the first message played: bag time 0 of the count
+
+    def played(message: BagMessage) -> None:
+        if not first_ns:
+            first_ns.append(message.log_time_ns)
+        bar.update(1)
+        bar.set_postfix_str(f"bag time {(message.log_time_ns - first_ns[0]) / 1e9:.1f} s", refresh=False)
+
+    try:
+        report = play_bag(args.path, options, announce=lambda line: echo(line, bar, file=sys.stdout), on_message=played)
+    finally:
+        bar.close()
     for topic, why in report.skipped_topics.items():
         print(f"sava bag play: not playing {topic}: {why}", file=sys.stderr)
     counts = ", ".join(f"{t}={n}" for t, n in sorted(report.published.items())) or "nothing"
@@ -172,6 +189,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=10.0,
         metavar="S",
         help="give up waiting for subscribers after S seconds (default 10)",
+    )
+    pp.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no live count of the messages played (shown only when stderr is a terminal)",
     )
     pp.set_defaults(func=_play)
 

@@ -284,9 +284,15 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
-def play_bag(path: str | Path, options: PlayOptions, *, announce: Callable[[str], None] | None = None) -> PlayReport:
+def play_bag(
+    path: str | Path,
+    options: PlayOptions,
+    *,
+    announce: Callable[[str], None] | None = None,
+    on_message: Callable[[BagMessage], None] | None = None,
+) -> PlayReport:
     """``sava bag play``: play the bag at ``path`` in the current ROS environment; ``announce`` gets one line
-    when the playback starts."""
+    when the playback starts, ``on_message`` each message just before it is published (progress)."""
     bag = open_bag(path)
     with ros_session("sava_player") as node:
         player = Player(node, bag, options)
@@ -298,7 +304,7 @@ def play_bag(path: str | Path, options: PlayOptions, *, announce: Callable[[str]
                     f"playing {len(player.publishers)} topic(s) of {bag.path} at rate {options.rate:g}"
                     f"{', looping' if options.loop else ''}; Ctrl-C stops"
                 )
-            return player.play()
+            return player.play(on_message)
         except KeyboardInterrupt:
             player.report.interrupted = True
             return player.report

@@ -73,7 +73,7 @@ def progress_bar(
         return _Silent()
     from tqdm import tqdm
 
-    bar: Bar = tqdm(total=total, desc=desc, unit=unit, file=file, leave=False, dynamic_ncols=True, **options)
+    bar: Bar = tqdm(total=total, desc=desc, unit=unit, file=file, leave=False, **options)
     return bar
 
 
@@ -90,26 +90,24 @@ def echo(line: str, bar: Bar, *, file: IO[str] | None = None) -> None:
 
 class WallClockStatus:
     """A live line of the wall time a run has taken, for work that reports nothing while it goes (a graph
-    run: its nodes are other processes). With ``total`` [s] it is a bar that fills at one second per
-    second (realtime runs: wall time is run time); without, a counter. Updated by a daemon thread every
-    ``interval`` seconds; a context manager."""
+    run: its nodes are other processes, and its start-up takes an unknown share of the time, so a counter
+    with ``postfix`` saying what to expect, not a bar). Updated by a daemon thread every ``interval``
+    seconds; a context manager."""
 
     def __init__(
         self,
         *,
         desc: str,
-        total: float | None = None,
         postfix: str = "",
         enabled: bool | None = None,
         file: IO[str] | None = None,
         interval: float = 0.25,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        fmt = "{desc}: {n:.1f}/{total:.1f} s wall |{bar}|" if total else "{desc}: {n:.1f} s wall"
+        fmt = "{desc}: {n:.1f} s wall"
         if postfix:
             fmt += " " + postfix.replace("{", "{{").replace("}", "}}")
-        self.bar = progress_bar(total, desc=desc, unit="s", enabled=enabled, file=file, bar_format=fmt)
-        self._total = total
+        self.bar = progress_bar(None, desc=desc, unit="s", enabled=enabled, file=file, bar_format=fmt)
         self._interval = interval
         self._clock = clock
         self._stop = threading.Event()
@@ -117,10 +115,8 @@ class WallClockStatus:
         self._start = clock()
 
     def tick(self) -> None:
-        """Move the line to the wall time elapsed since the start (capped at ``total``)."""
+        """Move the line to the wall time elapsed since the start."""
         elapsed = self._clock() - self._start
-        if self._total:
-            elapsed = min(elapsed, self._total)
         if elapsed > self.bar.n:
             self.bar.update(elapsed - self.bar.n)
             self.bar.refresh()  # tick() runs every `interval`: no need for tqdm's own rate limit

@@ -74,20 +74,7 @@ class FakeClock:
         return self.t
 
 
-def test_wall_clock_status_fills_at_one_second_per_second_and_stops_at_the_total() -> None:
-    out, clock = io.StringIO(), FakeClock()
-    status = WallClockStatus(desc="sava graph (realtime)", total=5.0, enabled=True, file=out, clock=clock, interval=60)
-    with status:
-        clock.t += 2.0
-        status.tick()
-        assert status.bar.n == 2.0
-        clock.t += 10.0
-        status.tick()
-        assert status.bar.n == 5.0  # capped: start-up and shut-down are not run time
-    assert "sava graph (realtime): 5.0/5.0 s wall" in out.getvalue()
-
-
-def test_wall_clock_status_without_total_counts_and_is_silent_off_a_terminal() -> None:
+def test_wall_clock_status_counts_wall_seconds_and_is_silent_off_a_terminal() -> None:
     out, clock = io.StringIO(), FakeClock()
     with WallClockStatus(desc="lockstep", postfix="for 5 s simulated", file=out, clock=clock) as status:
         clock.t += 3.0
@@ -98,4 +85,7 @@ def test_wall_clock_status_without_total_counts_and_is_silent_off_a_terminal() -
     with WallClockStatus(desc="lockstep", postfix="for 5 s simulated", enabled=True, file=forced, clock=clock) as s:
         clock.t += 3.0
         s.tick()
+        clock.t += 1.5
+        s.tick()
     assert "lockstep: 3.0 s wall for 5 s simulated" in forced.getvalue()
+    assert "lockstep: 4.5 s wall for 5 s simulated" in forced.getvalue()

@@ -59,8 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-progress",
         action="store_true",
-        help="no live status line (shown only when stderr is a terminal: wall time of the run, against "
-        "--duration in realtime)",
+        help="no live status line (shown only when stderr is a terminal: the wall time of the run so far)",
     )
     p.add_argument(
         "--allow-degraded",
@@ -181,11 +180,11 @@ def run(args: argparse.Namespace) -> int:
             args.bag.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
-    realtime = cfg.mode is Mode.REALTIME
+    # wall time against what to expect: lockstep runs as fast as the graph allows; both start up first
+    expect = "realtime run" if cfg.mode is Mode.REALTIME else "simulated, lockstep"
     status = WallClockStatus(
-        desc=f"sava graph ({cfg.mode.value})",
-        total=args.duration if realtime else None,  # lockstep runs as fast as the graph allows
-        postfix="" if realtime else f"for {args.duration:g} s simulated",
+        desc="sava graph",
+        postfix=f"(nodes starting, then {args.duration:g} s {expect})",
         enabled=False if args.no_progress else None,
     )
     sink = (lambda line: None) if args.quiet else (lambda line: echo(line, status.bar))

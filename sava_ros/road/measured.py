@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from sava_ros.errors import RoadError
+from sava_ros.progress import Bar, progress_bar
 from sava_ros.road.base import PAPER_SPEED, FloatArray, GriddedRoad, as_times, check_positive
 
 _FIX = "expected two numbers 'distance_m,height_m' with distance strictly increasing; fix or delete the row"
@@ -34,10 +35,30 @@ def read_profile_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
         raise RoadError(f"{p}: cannot read road profile ({err}); give the path of a CSV text file") from err
     dist: list[float] = []
     height: list[float] = []
-    seen_data_line = False
     # read_text has already turned \r\n and \r into \n; splitlines() would also split at \f, \v, \x1c...
     # and so number the lines differently from an editor
-    for lineno, raw in enumerate(text.split("\n"), start=1):
+    lines = text.split("\n")
+    # ~1 s per million rows: a bar on a terminal, from half a second on (a short profile shows none)
+    bar = progress_bar(len(lines), desc=f"reading {p.name}", unit="row", delay=0.5)
+    try:
+        _parse_rows(p, lines, dist, height, bar)
+    finally:
+        bar.close()
+    if len(dist) < 2:
+        raise RoadError(f"{p}: {len(dist)} data rows; a profile needs at least two points")
+    return np.asarray(dist, dtype=np.float64), np.asarray(height, dtype=np.float64)
+
+
+#: Rows between two updates of the reading bar (an update per row would cost more than the parse).
+_BAR_STEP = 20_000
+
+
+def _parse_rows(p: Path, lines: list[str], dist: list[float], height: list[float], bar: Bar) -> None:
+    """Append each data row of ``lines`` to ``dist`` / ``height``; a bad row is a :class:`RoadError`."""
+    seen_data_line = False
+    for lineno, raw in enumerate(lines, start=1):
+        if lineno % _BAR_STEP == 0:
+            bar.update(_BAR_STEP)
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
@@ -58,9 +79,6 @@ def read_profile_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
             raise RoadError(f"{p}:{lineno}: distance {s} m does not increase (previous point {dist[-1]} m); {_FIX}")
         dist.append(s)
         height.append(z)
-    if len(dist) < 2:
-        raise RoadError(f"{p}: {len(dist)} data rows; a profile needs at least two points")
-    return np.asarray(dist, dtype=np.float64), np.asarray(height, dtype=np.float64)
 
 
 def _is_number(cell: str) -> bool:

@@ -95,3 +95,11 @@ def test_tune_reports_every_generation() -> None:
     assert best[1] <= best[0] and best[-1] == pytest.approx(
         gains.provenance["scores"]["lumped"]["objective_tuned"], abs=1e-4
     )
+
+
+def test_usage_hint_for_the_packaged_file_says_it_is_in_use(tmp_path: Path) -> None:
+    from sava_ros.cli.tune import usage_hint
+
+    assert usage_hint(DEFAULT_GAINS_FILE, DEFAULT_GAINS_FILE).endswith("every command now uses these weights")
+    other = usage_hint(tmp_path / "g.yaml", DEFAULT_GAINS_FILE)
+    assert f"cp {tmp_path / 'g.yaml'} {DEFAULT_GAINS_FILE}" in other

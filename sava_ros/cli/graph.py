@@ -7,23 +7,16 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
-from sava_ros.contract import Mode
-from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
-from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, check_port_free, run_graph, with_rt_preset
-from sava_ros.hardware.options import SerialOptions, SimOptions
-from sava_ros.road import make_road
-from sava_ros.runconfig import (
-    ControllerRunConfig,
-    DriverRunConfig,
-    EstimatorRunConfig,
-    FoxgloveRunConfig,
-    PlantRunConfig,
-    RecorderRunConfig,
-    RoadRunConfig,
-)
+from sava_ros.progress import WallClockStatus, echo
+from sava_ros.timebase import Mode
+
+if TYPE_CHECKING:
+    from sava_ros.graph.runner import GraphConfig, GraphRun
+    from sava_ros.runconfig import FoxgloveRunConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -58,8 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--baudrate",
         type=int,
-        default=SerialOptions.baudrate,
-        help="--rig serial: UART speed (default %(default)s)",
+        default=None,
+        help="--rig serial: UART speed (default: the valve driver's serial.baudrate parameter)",
     )
     p.add_argument("--bag", type=Path, default=None, help="record every topic into this bag directory")
     p.add_argument("--compression", choices=["zstd", "lz4", "none"], default="zstd")
@@ -82,10 +75,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--command-timeout",
         type=float,
-        default=PlantRunConfig.command_timeout,
-        help="plant watchdog [s] (default %(default)s)",
+        default=None,
+        help="plant watchdog [s] (default: the plant's command_timeout parameter, docs/node_parameters.md)",
     )
     p.add_argument("--quiet", action="store_true", help="do not echo the nodes' logs")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no live status line (shown only when stderr is a terminal: the wall time of the run so far)",
+    )
     p.add_argument(
         "--allow-degraded",
         action="store_true",
@@ -95,14 +93,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-#: Where ``--foxglove`` without a value serves: the Foxglove app's default WebSocket address.
-DEFAULT_FOXGLOVE = f"{FoxgloveRunConfig.host}:{FoxgloveRunConfig.port}"
+#: Where ``--foxglove`` without a value serves: the Foxglove app's default WebSocket address (the defaults
+#: of FoxgloveRunConfig, written out so that ``--help`` needs no parameter module; a test ties them).
+DEFAULT_FOXGLOVE = "127.0.0.1:8765"
 
 
 def foxglove_from_arg(value: str | None) -> FoxgloveRunConfig | None:
     """``--foxglove HOST:PORT`` (or ``PORT``, or ``[v6addr]:PORT``) as the node's run options."""
     if value is None:
         return None
+    from sava_ros.runconfig import FoxgloveRunConfig
+
     host, sep, port = value.rpartition(":")
     if not sep:
         host, port = FoxgloveRunConfig.host, value
@@ -116,6 +117,20 @@ def foxglove_from_arg(value: str | None) -> FoxgloveRunConfig | None:
 
 
 def config_from_args(args: argparse.Namespace) -> GraphConfig:
+    from sava_ros.control.registry import make_controller
+    from sava_ros.graph.runner import GraphConfig, RigConfig, with_rt_preset
+    from sava_ros.hardware.options import SerialOptions, SimOptions
+    from sava_ros.road import make_road
+    from sava_ros.runconfig import (
+        ControllerRunConfig,
+        DriverRunConfig,
+        EstimatorRunConfig,
+        PlantRunConfig,
+        RecorderRunConfig,
+        RoadRunConfig,
+    )
+
+    timeout = PlantRunConfig.command_timeout if args.command_timeout is None else args.command_timeout
     params = params_from_args(args)
     make_controller(args.controller, params, args.case)  # fail here, not in a node, on a bad name
     make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
@@ -137,21 +152,22 @@ def config_from_args(args: argparse.Namespace) -> GraphConfig:
         else:
             if not device:
                 raise SavaError("--rig serial needs the device's port: --device PATH (e.g. /dev/ttyACM0)")
-            serial = SerialOptions(port=device, baudrate=args.baudrate)
+            baud = SerialOptions.baudrate if args.baudrate is None else args.baudrate
+            serial = SerialOptions(port=device, baudrate=baud)
         rig_cfg = RigConfig(
             driver=DriverRunConfig(
                 backend=rig,
                 rate_hz=params.integration.control_rate_hz,
-                command_timeout=args.command_timeout,
+                command_timeout=timeout,
                 duration=args.duration,
             ),
-            estimator=EstimatorRunConfig(mode=mode, command_timeout=args.command_timeout),
+            estimator=EstimatorRunConfig(mode=mode, command_timeout=timeout),
             sim=sim,
             serial=serial,
         )
     cfg = GraphConfig(
         params=params,
-        plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=args.command_timeout),
+        plant=PlantRunConfig(mode=mode, duration=args.duration, command_timeout=timeout),
         controller=ControllerRunConfig(mode=mode, controller=args.controller, case=args.case),
         road=RoadRunConfig(
             mode=mode,
@@ -214,6 +230,8 @@ def format_summary(run: GraphRun) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sava_ros.graph.runner import run_graph
+
     cfg = config_from_args(args)
     if args.bag is not None:
         try:
@@ -221,6 +239,8 @@ def run(args: argparse.Namespace) -> int:
         except OSError as err:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
     if cfg.foxglove is not None:
+        from sava_ros.graph.runner import check_port_free
+
         check_port_free(cfg.foxglove.host, cfg.foxglove.port)  # before it tells anyone to connect
         where = (
             cfg.foxglove.url()
@@ -233,8 +253,16 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
-    sink = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    result = run_graph(cfg, sink=sink, single_process=args.single_process)
+    # wall time against what to expect: lockstep runs as fast as the graph allows; both start up first
+    expect = "realtime run" if cfg.mode is Mode.REALTIME else "simulated, lockstep"
+    status = WallClockStatus(
+        desc="sava graph",
+        postfix=f"(nodes starting, then {args.duration:g} s {expect})",
+        enabled=False if args.no_progress else None,
+    )
+    sink = (lambda line: None) if args.quiet else (lambda line: echo(line, status.bar))
+    with status:
+        result = run_graph(cfg, sink=sink, single_process=args.single_process)
     print(format_summary(result))
     if args.bag is not None:
         from sava_ros.bag import format_info, info

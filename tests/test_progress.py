@@ -35,10 +35,17 @@ def read_tty(write: object, wait: float = 5.0) -> str:
     with os.fdopen(slave, "w") as tty:
         write(tty)  # type: ignore[operator]
         tty.flush()
-        ready, _, _ = select.select([master], [], [], wait)
-        data = os.read(master, 65536).decode() if ready else ""
+    chunks: list[bytes] = []
+    while select.select([master], [], [], wait if not chunks else 0.2)[0]:  # all of it, not the first read
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # EIO: the terminal's other end is closed and everything was read
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
     os.close(master)
-    return data
+    return b"".join(chunks).decode()
 
 
 def test_forced_off_is_silent_even_on_a_terminal() -> None:

@@ -66,7 +66,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("control", "estimation"),  # controllers; state estimation for rigs
     ("safety",),
     ("sim", "hardware"),  # the loops over the plant; the rig backends
-    ("runconfig", "analysis"),
+    ("runconfig", "analysis", "introspect"),  # introspect: what sava topic/monitor compute, without ROS
     ("studies",),  # tuning and sweeps over many runs (above analysis: they use its metrics)
     ("graph",),  # launching the graph (no rclpy)
     ("nodes",),  # the only rclpy code

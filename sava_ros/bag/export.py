@@ -26,7 +26,7 @@ from sava_ros.timebase import ns_from_stamp, s_from_ns
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 _JOINT_FIELDS = ("position", "velocity", "effort")
-_TIME_COLUMNS = ["t", "log_time_ns", "publish_time_ns"]
+TIME_COLUMNS = ["t", "log_time_ns", "publish_time_ns"]
 
 
 def _stamp_ns(stamp: Any) -> int:
@@ -35,22 +35,28 @@ def _stamp_ns(stamp: Any) -> int:
 
 def message_time(msg: Any, message: BagMessage) -> float:
     """``t`` of a row: header stamp, else a ``clock`` field (rosgraph_msgs/Clock), else log time [s]."""
+    return stamp_time_s(msg, message.log_time_ns)
+
+
+def stamp_time_s(msg: Any, log_time_ns: int) -> float:
+    """A decoded message's header stamp, else its ``clock`` field, else ``log_time_ns`` [s] (shared with
+    ``sava topic echo --csv``)."""
     header = getattr(msg, "header", None)
     if header is not None and hasattr(header, "stamp"):
         return s_from_ns(_stamp_ns(header.stamp))
     clock = getattr(msg, "clock", None)
     if clock is not None and hasattr(clock, "sec"):
         return s_from_ns(_stamp_ns(clock))
-    return s_from_ns(message.log_time_ns)
+    return s_from_ns(log_time_ns)
 
 
-def _is_struct(value: Any) -> bool:
+def is_struct(value: Any) -> bool:
     return hasattr(type(value), "__slots__") and not isinstance(value, (str, bytes))
 
 
 def flatten(value: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
     """``(column, value)`` pairs of a decoded message, nested fields joined with ``.`` and ``[i]``."""
-    if _is_struct(value):
+    if is_struct(value):
         for name in type(value).__slots__:
             yield from flatten(getattr(value, name), f"{prefix}.{name}" if prefix else name)
     elif isinstance(value, (bytes, bytearray)):
@@ -72,11 +78,11 @@ def joint_columns(msg: Any) -> Iterator[tuple[str, Any]]:
                 yield f"{name}.{field}", v
 
 
-def _columns(msg: Any, msg_type: str) -> Iterator[tuple[str, Any]]:
+def message_columns(msg: Any, msg_type: str) -> Iterator[tuple[str, Any]]:
     return joint_columns(msg) if msg_type == JOINT_STATE else flatten(msg)
 
 
-def _order_joint(columns: list[str]) -> list[str]:
+def order_joint_columns(columns: list[str]) -> list[str]:
     """Group JointState columns by entry (seat.position, seat.velocity, …) in first-seen entry order."""
     entries: list[str] = []
     for c in columns:
@@ -86,7 +92,7 @@ def _order_joint(columns: list[str]) -> list[str]:
     return [f"{e}.{f}" for e in entries for f in _JOINT_FIELDS if f"{e}.{f}" in columns]
 
 
-def _cell(value: Any) -> str:
+def cell(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, bool):
@@ -115,12 +121,12 @@ def export_csv(path: str | Path, out_dir: str | Path) -> list[Path]:
             joint_topics.add(message.topic)
         cols = columns.setdefault(message.topic, [])
         known = seen.setdefault(message.topic, set())
-        for name, _ in _columns(msg, message.type):
+        for name, _ in message_columns(msg, message.type):
             if name not in known:
                 known.add(name)
                 cols.append(name)
     for topic in joint_topics:
-        columns[topic] = _order_joint(columns[topic])
+        columns[topic] = order_joint_columns(columns[topic])
     files: dict[str, Any] = {}
     writers: dict[str, Any] = {}
     written: list[Path] = []
@@ -131,12 +137,12 @@ def export_csv(path: str | Path, out_dir: str | Path) -> list[Path]:
                 file_path = out / csv_name(message.topic)
                 files[message.topic] = open(file_path, "w", newline="", encoding="utf-8")  # noqa: SIM115
                 writer = csv.writer(files[message.topic])
-                writer.writerow(_TIME_COLUMNS + columns[message.topic])
+                writer.writerow(TIME_COLUMNS + columns[message.topic])
                 writers[message.topic] = writer
                 written.append(file_path)
-            values = dict(_columns(msg, message.type))
+            values = dict(message_columns(msg, message.type))
             row = [repr(message_time(msg, message)), str(message.log_time_ns), str(message.publish_time_ns)]
-            row += [_cell(values[c]) if c in values else "" for c in columns[message.topic]]
+            row += [cell(values[c]) if c in values else "" for c in columns[message.topic]]
             writer.writerow(row)
     finally:
         for f in files.values():

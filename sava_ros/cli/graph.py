@@ -4,13 +4,19 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
+import signal
+import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
+from sava_ros.graph.domain import allocate_domain
 from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, run_graph, with_rt_preset
 from sava_ros.hardware.options import SimOptions
 from sava_ros.road import make_road
@@ -63,6 +69,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="plant watchdog [s] (default %(default)s)",
     )
     p.add_argument("--quiet", action="store_true", help="do not echo the nodes' logs")
+    p.add_argument(
+        "--monitor",
+        action="store_true",
+        help="run `sava monitor` in the graph's domain while the graph runs (the run waits for it to "
+        "listen; the nodes' logs are not echoed on a terminal, where the live table is)",
+    )
     p.add_argument(
         "--allow-degraded",
         action="store_true",
@@ -166,8 +178,14 @@ def run(args: argparse.Namespace) -> int:
             args.bag.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
-    sink = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    result = run_graph(cfg, sink=sink, single_process=args.single_process)
+    quiet = args.quiet or (args.monitor and sys.stdout.isatty())
+    sink = (lambda line: None) if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    if args.monitor:
+        cfg = dataclasses.replace(cfg, watchers=cfg.watchers + 1)
+    with allocate_domain() as lease:
+        print(watch_hint(lease.domain_id), file=sys.stderr, flush=True)
+        with _monitor(lease.domain_id) if args.monitor else contextlib.nullcontext():
+            result = run_graph(cfg, sink=sink, single_process=args.single_process, lease=lease)
     print(format_summary(result))
     if args.bag is not None:
         from sava_ros.bag import format_info, info
@@ -184,6 +202,31 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def watch_hint(domain_id: int) -> str:
+    """The line ``sava graph`` starts with: where the run is and how to look at it while it runs."""
+    return (
+        f"graph in DDS domain {domain_id} (localhost only); watch it with `sava topic list --domain {domain_id}`, "
+        f"`sava monitor --domain {domain_id}`"
+    )
+
+
+@contextlib.contextmanager
+def _monitor(domain_id: int) -> Iterator[None]:
+    """``sava monitor --domain N`` as a child process for the duration of the run, stopped with SIGINT."""
+    proc = subprocess.Popen([sys.executable, "-m", "sava_ros.cli.main", "monitor", "--domain", str(domain_id)])
+    try:
+        yield
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=MONITOR_STOP_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+#: How long the monitor gets to end after the run [s].
+MONITOR_STOP_S = 10.0
 #: A run in which fewer than this share of the steps had an accepted command did not test the controller.
 CONTROLLED_FRACTION = 0.9
 #: Exit code of a run that completed but whose control did not happen (``--allow-degraded`` turns it to 0).

@@ -23,6 +23,9 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "sava_ros.cli.bag",
     "sava_ros.cli.reproduce",
     "sava_ros.cli.analyze",
+    "sava_ros.cli.topic",
+    "sava_ros.cli.node",
+    "sava_ros.cli.monitor",
 )
 
 

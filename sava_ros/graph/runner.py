@@ -16,6 +16,7 @@ That graph runs realtime only (the driver ticks on the wall clock; it has no loc
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -31,7 +32,7 @@ import yaml
 
 from sava_ros.contract import DIAGNOSTICS, STATE_ESTIMATE, Mode, RunInfo
 from sava_ros.errors import GraphError
-from sava_ros.graph.domain import allocate_domain
+from sava_ros.graph.domain import DomainLease, allocate_domain
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
 from sava_ros.hardware.options import SimOptions
 from sava_ros.models.params import PlantParams, to_dict
@@ -81,6 +82,9 @@ class GraphConfig:
     road: RoadRunConfig
     recorder: RecorderRunConfig | None = None  # None: no bag
     rig: RigConfig | None = None  # None: the plant node; else driver (sim backend) + estimator, no plant
+    #: Subscribers besides the graph's own that each control-loop topic must have before the run starts
+    #: (``sava graph --monitor``: the monitor sees the whole run, and never stands in for the recorder).
+    watchers: int = 0
 
     def __post_init__(self) -> None:
         if self.rig is not None and self.mode is not Mode.REALTIME:
@@ -226,10 +230,12 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
     ``summary_dir``, where each node writes its run summary)."""
     doc: dict[str, Any] = {"/**": {"ros__parameters": {**_flat(cfg.params)}}}
     plant, controller, road = cfg.plant, cfg.controller, cfg.road
-    if cfg.recorder is not None:  # nothing starts before the recorder listens too, so the bag misses nothing
-        plant = dataclasses.replace(plant, min_state_subscribers=max(plant.min_state_subscribers, 2))
-        controller = dataclasses.replace(controller, min_subscribers=max(controller.min_subscribers, 2))
-        road = dataclasses.replace(road, min_subscribers=max(road.min_subscribers, 2))
+    # nothing starts before the recorder (and the watchers) listen too, so the bag misses nothing
+    own = (2 if cfg.recorder is not None else 1) + cfg.watchers
+    if own > 1:
+        plant = dataclasses.replace(plant, min_state_subscribers=max(plant.min_state_subscribers, own))
+        controller = dataclasses.replace(controller, min_subscribers=max(controller.min_subscribers, own))
+        road = dataclasses.replace(road, min_subscribers=max(road.min_subscribers, own))
     sections: dict[str, Any] = {"plant": plant, "controller": controller, "road": road}
     if cfg.rig is not None:
         del sections["plant"]
@@ -239,10 +245,9 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
         )
         del sections["road"]  # the simulated rig carries its own road (SimOptions.road): see node_order
         sections["estimator"] = dataclasses.replace(  # the controller and the recorder hear every estimate
-            cfg.rig.estimator, min_subscribers=max(cfg.rig.estimator.min_subscribers, 2 if cfg.recorder else 1)
+            cfg.rig.estimator, min_subscribers=max(cfg.rig.estimator.min_subscribers, own)
         )
-        # the estimator and the recorder hear the rig's first sample
-        subs = 2 if cfg.recorder is not None else 1
+        subs = own  # the estimator and the recorder (and the watchers) hear the rig's first sample
         sections["valve_driver"] = dataclasses.replace(
             cfg.rig.driver, min_state_subscribers=max(cfg.rig.driver.min_state_subscribers, subs)
         )
@@ -307,15 +312,20 @@ def run_graph(
     sink: Callable[[str], None] | None = None,
     env: Mapping[str, str] | None = None,
     single_process: bool = False,
+    lease: DomainLease | None = None,
 ) -> GraphRun:
-    """Run the graph to completion. Raises GraphError when a node dies or ends without its summary."""
+    """Run the graph to completion. Raises GraphError when a node dies or ends without its summary.
+
+    ``lease``: run in this domain, which the caller holds (and releases), e.g. to watch the run with
+    ``sava monitor --domain N`` from its start; by default the run leases one of its own."""
     if cfg.recorder is not None and Path(cfg.recorder.path).exists() and any(Path(cfg.recorder.path).iterdir()):
         raise GraphError(f"bag directory {cfg.recorder.path} exists and is not empty; choose a new --bag name")
     if cfg.rig is not None and single_process:
         raise GraphError("--rig sim runs as separate processes only; drop --single-process")
     duration = cfg.rig.driver.duration if cfg.rig is not None else cfg.plant.duration
     timeout = START_ALLOWANCE_S + (LOCKSTEP_WALL_PER_SIM_S if cfg.mode is Mode.LOCKSTEP else 1.5) * duration
-    with tempfile.TemporaryDirectory(prefix="sava_graph_") as tmp, allocate_domain() as lease:
+    held = contextlib.nullcontext(lease) if lease is not None else allocate_domain()
+    with tempfile.TemporaryDirectory(prefix="sava_graph_") as tmp, held as lease:
         summary_dir = Path(tmp)
         params_file = write_params_file(cfg, summary_dir / "params.yaml", summary_dir)
         child_env = lease.env(env)

@@ -67,9 +67,7 @@ def _echo(args: argparse.Namespace) -> int:
     from sava_ros.nodes.introspect import EchoNode, run_tool
 
     domain = domain_of(args)
-    return run_tool(
-        domain, lambda: EchoNode(args.topic, domain, once=args.once, csv=args.csv, timeout_s=args.timeout)
-    )
+    return run_tool(domain, lambda: EchoNode(args.topic, domain, once=args.once, csv=args.csv, timeout_s=args.timeout))
 
 
 def _hz(args: argparse.Namespace) -> int:

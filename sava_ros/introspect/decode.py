@@ -44,7 +44,9 @@ class MessageDecoder:
                 ) from err
             got = self._factory.decoder_for(
                 SERIALIZATION_FORMAT,
-                McapSchema(id=len(self._decoders) + 1, name=schema.type, encoding=schema.encoding, data=schema.text.encode()),
+                McapSchema(
+                    id=len(self._decoders) + 1, name=schema.type, encoding=schema.encoding, data=schema.text.encode()
+                ),
             )
             if got is None:  # pragma: no cover - every checked-in schema is ros2msg
                 raise GraphError(f"no decoder for {type_name}")

@@ -74,12 +74,12 @@ def _scalar(value: Any) -> str:
         return text
     if value is None:
         return "null"
-    text = _STRINGS.get(value)
-    if text is None:
-        text = reference_yaml(value).removesuffix("\n...\n").removesuffix("\n")
+    cached = _STRINGS.get(value)
+    if cached is None:
+        cached = reference_yaml(value).removesuffix("\n...\n").removesuffix("\n")
         if len(_STRINGS) < 10_000:  # entry names and keys repeat in every message; free text need not stay
-            _STRINGS[value] = text
-    return text
+            _STRINGS[value] = cached
+    return cached
 
 
 def _emit(value: Any, indent: str, out: list[str]) -> None:

@@ -228,8 +228,8 @@ def render_rich(snap: Snapshot) -> Any:
     topics = Table(title=f"DDS domain {snap.domain_id}: topics ({snap.elapsed_s:.0f} s)", title_justify="left")
     for h in TOPIC_HEADINGS:
         topics.add_column(h, justify="right" if h in ("rate Hz", "received") else "left")
-    for r in snap.topics:
-        topics.add_row(*topic_cells(r))
+    for t in snap.topics:
+        topics.add_row(*topic_cells(t))
     nodes = Table(title="nodes (from /diagnostics)", title_justify="left")
     for h in NODE_HEADINGS:
         nodes.add_column(h, overflow="fold")

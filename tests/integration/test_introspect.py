@@ -194,8 +194,13 @@ def test_monitor_shows_every_node_and_the_runs_numbers(watched: Watched) -> None
     _, topics, nodes = snaps[-1]
     assert {"/sava_plant", "/sava_controller", "/sava_road", "/sava_recorder"} <= set(nodes)
     assert BEST_EFFORT_SHARE * len(log_ns) <= int(topics[STATE.name][3]) <= len(log_ns)  # it heard the states
-    plant = dict(zip(["node", "level", "message", "p50", "p99", "misses", "watchdog", "guard", "values"],
-                     nodes["/sava_plant"], strict=True))
+    plant = dict(
+        zip(
+            ["node", "level", "message", "p50", "p99", "misses", "watchdog", "guard", "values"],
+            nodes["/sava_plant"],
+            strict=True,
+        )
+    )
     s = watched.run.plant
     assert s is not None
     # the plant's last /diagnostics is its final summary

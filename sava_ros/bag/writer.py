@@ -242,6 +242,11 @@ class BagWriter:
     def message_count(self) -> int:
         return sum(t.count for t in self._topics.values())
 
+    @property
+    def bytes_on_disk(self) -> int:
+        """Size of the bag's files so far [bytes] (a chunk being filled is not on disk yet)."""
+        return sum(p.stat().st_size for p in self.files if p.exists())
+
     def add_topic(self, name: str, type: str, qos: QosSpec | None = None) -> None:
         """Declare a topic of ``type`` (``pkg/msg/Type``) offered with ``qos``; repeating it is a no-op."""
         schema = load_schema(type)

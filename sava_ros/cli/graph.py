@@ -9,7 +9,7 @@ import dataclasses
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
@@ -17,7 +17,7 @@ from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
 from sava_ros.errors import SavaError
 from sava_ros.graph.domain import allocate_domain
-from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, run_graph, with_rt_preset
+from sava_ros.graph.runner import GraphConfig, GraphRun, NodesUp, RigConfig, run_graph, with_rt_preset
 from sava_ros.hardware.options import SimOptions
 from sava_ros.road import make_road
 from sava_ros.runconfig import (
@@ -179,12 +179,15 @@ def run(args: argparse.Namespace) -> int:
         except OSError as err:
             raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
     quiet = args.quiet or (args.monitor and sys.stdout.isatty())
-    sink = (lambda line: None) if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    if args.monitor:
-        cfg = dataclasses.replace(cfg, watchers=cfg.watchers + 1)
+    sink: Callable[[str], None] = (
+        (lambda line: None) if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    )
     with allocate_domain() as lease:
         print(watch_hint(lease.domain_id), file=sys.stderr, flush=True)
-        with _monitor(lease.domain_id) if args.monitor else contextlib.nullcontext():
+        with Monitor(lease.domain_id) if args.monitor else contextlib.nullcontext() as monitor:
+            if monitor is not None:  # the run waits for it to subscribe; it starts once the nodes are up
+                cfg = dataclasses.replace(cfg, watchers=cfg.watchers + 1)
+                sink = NodesUp(cfg, monitor.start, sink)
             result = run_graph(cfg, sink=sink, single_process=args.single_process, lease=lease)
     print(format_summary(result))
     if args.bag is not None:
@@ -210,19 +213,30 @@ def watch_hint(domain_id: int) -> str:
     )
 
 
-@contextlib.contextmanager
-def _monitor(domain_id: int) -> Iterator[None]:
-    """``sava monitor --domain N`` as a child process for the duration of the run, stopped with SIGINT."""
-    proc = subprocess.Popen([sys.executable, "-m", "sava_ros.cli.main", "monitor", "--domain", str(domain_id)])
-    try:
-        yield
-    finally:
-        proc.send_signal(signal.SIGINT)
+class Monitor:
+    """``sava monitor --domain N`` as a child process: :meth:`start` it (once the graph's nodes are up,
+    ``NodesUp``), and leaving the ``with`` block stops it with SIGINT."""
+
+    def __init__(self, domain_id: int) -> None:
+        self.domain_id = domain_id
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def start(self) -> None:
+        argv = [sys.executable, "-m", "sava_ros.cli.main", "monitor", "--domain", str(self.domain_id)]
+        self.proc = subprocess.Popen(argv)
+
+    def __enter__(self) -> Monitor:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        if self.proc is None:
+            return
+        self.proc.send_signal(signal.SIGINT)
         try:
-            proc.wait(timeout=MONITOR_STOP_S)
+            self.proc.wait(timeout=MONITOR_STOP_S)
         except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+            self.proc.kill()
+            self.proc.wait()
 
 
 #: How long the monitor gets to end after the run [s].

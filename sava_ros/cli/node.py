@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from sava_ros.cli.topic import add_domain_argument, domain_of
+from sava_ros.cli.topic import add_domain_argument, add_spin_time_argument, domain_of
 
 
 def _list(args: argparse.Namespace) -> int:
     from sava_ros.nodes.introspect import ListNode, run_tool
 
-    return run_tool(domain_of(args), lambda: ListNode("nodes", hidden=args.all))
+    return run_tool(domain_of(args), lambda: ListNode("nodes", hidden=args.all, spin_time_s=args.spin_time))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,4 +19,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     lst = verbs.add_parser("list", help="one node name per line")
     lst.add_argument("-a", "--all", action="store_true", help="also hidden nodes (names starting with _: tools)")
     add_domain_argument(lst)
+    add_spin_time_argument(lst)
     lst.set_defaults(func=_list)

@@ -57,10 +57,21 @@ def add_timeout_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_spin_time_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--spin-time",
+        type=float,
+        default=3.0,
+        metavar="S",
+        help="look at the graph at least this long (then until the list stops changing) [s]: a busy "
+        "participant may answer only at its next discovery announcement, every 3 s (default %(default)s)",
+    )
+
+
 def _list(args: argparse.Namespace) -> int:
     from sava_ros.nodes.introspect import ListNode, run_tool
 
-    return run_tool(domain_of(args), lambda: ListNode("topics", show_types=args.show_types))
+    return run_tool(domain_of(args), lambda: ListNode("topics", show_types=args.show_types, spin_time_s=args.spin_time))
 
 
 def _echo(args: argparse.Namespace) -> int:
@@ -92,6 +103,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     lst = verbs.add_parser("list", help="one topic name per line (-t: with its type)")
     lst.add_argument("-t", "--show-types", action="store_true", help="print each topic's type in brackets")
     add_domain_argument(lst)
+    add_spin_time_argument(lst)
     lst.set_defaults(func=_list)
 
     echo = verbs.add_parser("echo", help="print each message as YAML (--csv: as CSV rows)")

@@ -301,6 +301,30 @@ def node_order(cfg: GraphConfig) -> list[str]:
     return [*first, "road", "controller", "plant"]
 
 
+class NodesUp:
+    """A log sink (``run_graph(sink=...)``) that calls ``on_up()`` once, when every node of the run has
+    logged its first line, which each node does when it is built: its DDS participant exists.
+
+    A tool that joins the domain after that (``sava graph --monitor``, a test's ``sava topic echo``) takes
+    a later participant id: with localhost-only discovery a new participant reaches the first few ids of
+    the domain at once and the others only as discovery goes round, so the graph's own nodes come first.
+    Every line is passed on to ``sink``."""
+
+    def __init__(self, cfg: GraphConfig, on_up: Callable[[], None], sink: Callable[[str], None] | None = None) -> None:
+        self._waiting = {f"[{NODE_NAMES[k]}]" for k in node_order(cfg)}
+        self._on_up: Callable[[], None] | None = on_up
+        self._sink = sink
+
+    def __call__(self, line: str) -> None:
+        if self._on_up is not None:
+            self._waiting = {name for name in self._waiting if name not in line}
+            if not self._waiting:
+                on_up, self._on_up = self._on_up, None
+                on_up()
+        if self._sink is not None:
+            self._sink(line)
+
+
 def _ender(cfg: GraphConfig) -> str:
     """The node whose end is the end of the run."""
     return "valve_driver" if cfg.rig is not None else "plant"

@@ -42,7 +42,7 @@ KEY_VALUES: tuple[str, ...] = (
     "published",
     "withheld",
     "recorded",
-    "backlog",
+    "backlog_ms",
     "bag_mb",
     "write_failed",
 )

@@ -63,9 +63,10 @@ def node_names(node: LoopNode, *, hidden: bool = False) -> list[str]:
     return sorted(out)
 
 
-def settled(look: Callable[[], Any], timeout_s: float = DISCOVERY_S) -> Any:
-    """``look()`` once it is not empty and stopped changing for SETTLE_S (after MIN_LOOK_S), or after
-    ``timeout_s``."""
+def settled(look: Callable[[], Any], *, min_look_s: float = MIN_LOOK_S, timeout_s: float = DISCOVERY_S) -> Any:
+    """``look()`` once it is not empty and stopped changing for SETTLE_S (after ``min_look_s``), or after
+    ``timeout_s`` (at least ``min_look_s`` + SETTLE_S)."""
+    timeout_s = max(timeout_s, min_look_s + SETTLE_S)
     t0 = time.monotonic()
     last, since = look(), time.monotonic()
     while time.monotonic() - t0 < timeout_s:
@@ -73,7 +74,7 @@ def settled(look: Callable[[], Any], timeout_s: float = DISCOVERY_S) -> Any:
         now = look()
         if now != last:
             last, since = now, time.monotonic()
-        elif now and time.monotonic() - since >= SETTLE_S and time.monotonic() - t0 >= MIN_LOOK_S:
+        elif now and time.monotonic() - since >= SETTLE_S and time.monotonic() - t0 >= min_look_s:
             break
     return last
 
@@ -127,15 +128,23 @@ def _subscribable(type_name: str) -> Any:
 class ListNode(LoopNode):
     """``sava topic list`` / ``sava node list``: waits for discovery to settle, prints, ends."""
 
-    def __init__(self, what: str, *, show_types: bool = False, hidden: bool = False, out: Any = None) -> None:
+    def __init__(
+        self,
+        what: str,
+        *,
+        show_types: bool = False,
+        hidden: bool = False,
+        spin_time_s: float = MIN_LOOK_S,
+        out: Any = None,
+    ) -> None:
         super().__init__("_sava_list")
         out = out or sys.stdout
         if what == "topics":
-            found: dict[str, str] = settled(lambda: topic_types(self))
+            found: dict[str, str] = settled(lambda: topic_types(self), min_look_s=spin_time_s)
             for name in sorted(found):
                 print(f"{name} [{found[name]}]" if show_types else name, file=out)
         else:
-            for name in settled(lambda: node_names(self, hidden=hidden)):
+            for name in settled(lambda: node_names(self, hidden=hidden), min_look_s=spin_time_s):
                 print(name, file=out)
         out.flush()
         self.finish()

@@ -7,6 +7,10 @@ are subscribed at start (so the first message is not lost); other topics of a kn
 discovery when they match ``regex`` (or when no topic list is given). SIGINT / SIGTERM: the recorder keeps
 taking until its inputs are idle (``DRAIN_IDLE_S``), then closes the bag with its summary, index and
 metadata.yaml.
+
+Once a second it publishes its state on /diagnostics (``sava/recorder``): messages recorded, the bag's
+size on disk, and ``backlog_ms``, the longest a message waited between its arrival at the recorder's
+reader and its write during that second (a recorder falling behind shows there before anything is lost).
 """
 
 from __future__ import annotations
@@ -14,11 +18,13 @@ from __future__ import annotations
 import dataclasses
 import re
 import sys
+import time
 from typing import Any
 
 from sava_ros.bag import BagWriter
 from sava_ros.bag.errors import BagSchemaError, BagWriteError
-from sava_ros.contract import ALL_TOPICS, RECORDER_DEPTH, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec
+from sava_ros.contract import ALL_TOPICS, DIAGNOSTICS, RECORDER_DEPTH, RUN_INFO_KEY, TOPICS_BY_NAME, QosSpec
+from sava_ros.nodes.messages import diagnostics
 from sava_ros.nodes.runtime import LoopNode, main_for, message_class
 from sava_ros.runconfig import RecorderRunConfig, node_parameter_classes
 
@@ -56,6 +62,9 @@ class RecorderNode(LoopNode):
                 self._record(name, topic.type, topic.qos)
         self._discover_all = not self.cfg.topics
         self.every(self.cfg.discovery_period, self._discover)
+        self._lag_ns = 0  # longest arrival-to-write wait since the last diagnostics
+        self.diag_pub = self.add_publisher(DIAGNOSTICS)
+        self.every(1.0, self._publish_diagnostics)
         self.get_logger().info(f"recording {len(self.counts)} topics to {self.cfg.path}")
 
     def _record(self, name: str, type_name: str, qos: QosSpec) -> None:
@@ -80,6 +89,7 @@ class RecorderNode(LoopNode):
                 raise BagWriteError(_describe_write_error(err, self)) from err
             self.counts[topic] += 1
             self.total += 1
+            self._lag_ns = max(self._lag_ns, time.time_ns() - info["received_timestamp"])
 
         deep = dataclasses.replace(qos, history="keep_last", depth=max(qos.depth, RECORDER_DEPTH))
         self.add_input(name, on_message, qos=deep, msg_type=cls)
@@ -116,6 +126,17 @@ class RecorderNode(LoopNode):
             "total": self.total,
             "write_failed": str(self.write_failed) if self.write_failed else "",
         }
+
+    def _publish_diagnostics(self) -> None:
+        values = {
+            "recorded": self.total,
+            "bag_mb": round(self.writer.bytes_on_disk / 2**20, 3),
+            "backlog_ms": round(self._lag_ns / 1e6, 3),
+            "topics": sum(1 for v in self.counts.values() if v >= 0),
+        }
+        self._lag_ns = 0
+        level, message = ("error", f"not recording: {self.write_failed}") if self.write_failed else ("ok", "recording")
+        self.diag_pub.publish(diagnostics(time.time_ns(), "sava/recorder", level, message, values))
 
     def _log_closed(self) -> None:
         recorded = {k: v for k, v in self.counts.items() if v >= 0}

@@ -230,3 +230,15 @@ def test_writer_rejects_bad_options(tmp_path: Path, option: str, value: object) 
     with pytest.raises(ParameterError, match=option):
         BagWriter(tmp_path / "o", **{option: value})
     assert not (tmp_path / "o").exists()
+
+
+def test_bytes_on_disk_follows_the_files_as_they_grow(tmp_path: Path, sample_messages: list[Sample]) -> None:
+    """What the recorder reports as its bag's size (``bag_mb`` on /diagnostics)."""
+    with BagWriter(tmp_path / "b", compression="none", chunk_size=4096, split_size_bytes=16384) as w:
+        for topic in SAMPLE_TOPICS:
+            w.add_topic(topic.name, topic.type, topic.qos)
+        sizes = []
+        for m in sample_messages:
+            w.write(m.topic, m.data, log_time_ns=m.log_time_ns, publish_time_ns=m.publish_time_ns)
+            sizes.append(w.bytes_on_disk)
+        assert sizes == sorted(sizes) and sizes[-1] == sum(p.stat().st_size for p in w.files) > 16384

@@ -3,7 +3,8 @@
 One realtime graph run with a bag is watched from its start by the tools as separate processes, as a user
 would run them (``--domain N``): ``topic echo --csv /sava/valve_cmd``, ``topic echo /sava/road`` (YAML),
 ``topic hz /sava/state`` and ``monitor`` (plain text, not on a terminal); ``topic list -t`` and ``node
-list`` run while the graph runs. The run waits for two watchers on every control topic (``watchers=2``:
+list`` run while the graph runs. The tools start once the graph's nodes are up (``NodesUp``, as ``sava graph
+--monitor`` starts its monitor) and the run waits for two watchers on every control topic (``watchers=2``:
 each is heard by two of the tools), so the tools see it from its first message.
 """
 
@@ -27,15 +28,18 @@ import yaml
 from sava_ros.bag import export_csv, open_bag
 from sava_ros.contract import ALL_TOPICS, STATE, VALVE_CMD
 from sava_ros.graph.domain import allocate_domain
-from sava_ros.graph.runner import GraphRun, run_graph
+from sava_ros.graph.runner import GraphRun, NodesUp, run_graph
 from sava_ros.introspect.echo import to_plain
 from sava_ros.introspect.monitor import parse_text
 from tests.integration.test_graph import config
 
 pytestmark = pytest.mark.ros
 
-#: Run length [s]: long enough for the list commands (3 s of discovery each) to run inside it.
-DURATION_S = 8.0
+#: Run length [s]: long enough for the list commands (LIST_SPIN_S of discovery each) to run inside it.
+DURATION_S = 10.0
+#: On a loaded machine a participant may answer only at its next announcement (every 3 s): the lists
+#: look this long.
+LIST_SPIN_S = "4"
 #: hz and the monitor subscribe best effort (as ros2 topic hz: they never hold a publisher back), so a
 #: tool starved of CPU on a loaded machine may miss a few messages; the reliable echo misses none.
 BEST_EFFORT_SHARE = 0.97
@@ -64,13 +68,17 @@ def _sava(*args: str) -> list[str]:
     return [sys.executable, "-m", "sava_ros.cli.main", *args]
 
 
-def _wait_for_text(path: Path, text: str, timeout: float) -> None:
+def _wait_for_monitor(path: Path, row: str, level: str, timeout: float) -> None:
+    """Until the monitor's latest snapshot in ``path`` shows node ``row`` at ``level``."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        if path.exists() and text in path.read_text():
-            return
+        blocks = path.read_text().split("sava monitor: ") if path.exists() else []
+        if len(blocks) > 2:  # the last complete snapshot
+            _, nodes = parse_text("sava monitor: " + blocks[-2])
+            if row in nodes and nodes[row][1] == level:
+                return
         time.sleep(0.2)
-    raise AssertionError(f"{text!r} never appeared in {path}")
+    raise AssertionError(f"the monitor never showed {row} as {level} in {path}")
 
 
 @pytest.fixture(scope="module")
@@ -88,21 +96,32 @@ def watched(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Watched]:
         d = str(lease.domain_id)
         procs: dict[str, subprocess.Popen[bytes]] = {}
         files = {name: open(tmp / f"{name}.out", "wb") for name in streams}  # noqa: SIM115
-        try:
+
+        def start_tools() -> None:  # once the graph's nodes are up, as `sava graph --monitor` does
             for name, args in streams.items():
                 timeout = () if name == "monitor" else ("--timeout", str(START_S))
                 procs[name] = subprocess.Popen(_sava(*args, "--domain", d, *timeout), stdout=files[name])
+
+        try:
             result: dict[str, GraphRun] = {}
-            graph = threading.Thread(target=lambda: result.update(run=run_graph(cfg, lease=lease)), daemon=True)
+            sink = NodesUp(cfg, start_tools)
+            graph = threading.Thread(
+                target=lambda: result.update(run=run_graph(cfg, lease=lease, sink=sink)), daemon=True
+            )
             graph.start()
-            _wait_for_text(tmp / "monitor.out", "/sava_plant  ", START_S)  # the graph is up
+            _wait_for_monitor(tmp / "monitor.out", "/sava_plant", "OK", START_S)  # the graph runs
             lists = {
-                "topic_list": subprocess.Popen(_sava("topic", "list", "-t", "--domain", d), stdout=subprocess.PIPE),
-                "node_list": subprocess.Popen(_sava("node", "list", "--domain", d), stdout=subprocess.PIPE),
+                "topic_list": subprocess.Popen(
+                    _sava("topic", "list", "-t", "--domain", d, "--spin-time", LIST_SPIN_S), stdout=subprocess.PIPE
+                ),
+                "node_list": subprocess.Popen(
+                    _sava("node", "list", "--domain", d, "--spin-time", LIST_SPIN_S), stdout=subprocess.PIPE
+                ),
             }
             listed = {name: proc.communicate(timeout=START_S) for name, proc in lists.items()}
             graph.join(timeout=START_S + 3 * DURATION_S)
             assert "run" in result, "the graph run did not finish"
+            _wait_for_monitor(tmp / "monitor.out", "/sava_road", "GONE", START_S)  # it saw the graph go
         finally:
             for proc in procs.values():
                 proc.send_signal(signal.SIGINT)
@@ -216,3 +235,10 @@ def test_monitor_shows_every_node_and_the_runs_numbers(watched: Watched) -> None
     assert (plant["p50"], plant["p99"], plant["misses"]) == cells
     assert (plant["watchdog"], plant["guard"]) == (values["watchdog_timeouts"], values["guard_state"])
     assert nodes["/sava_road"][1:3] == ["GONE", "left the graph"]  # the run is over
+    # the recorder's own /diagnostics: what it had recorded and its bag's size a moment before the end
+    recorder = nodes["/sava_recorder"]
+    assert recorder[1:3] == ["GONE", "left the graph (last: OK recording)"]
+    got = dict(kv.split("=") for kv in recorder[-1].split())
+    assert 0 < int(got["recorded"]) <= sum(1 for _ in b.messages())
+    assert 0 <= float(got["bag_mb"]) <= sum(p.stat().st_size for p in watched.bag.glob("*.mcap")) / 2**20
+    assert float(got["backlog_ms"]) >= 0

@@ -8,6 +8,7 @@ Python got to the message, so a tool that is late to take its messages does not 
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,26 +34,22 @@ class RateStats:
 
 
 class RateWindow:
-    """Receive times of the last ``window`` + 1 messages (a ring buffer: flat memory at any rate)."""
+    """Receive times of the last ``window`` + 1 messages (bounded: flat memory at any rate). ``add`` is a
+    deque append, the cheapest thing Python does per message; the statistics are computed when asked."""
 
     def __init__(self, window: int = DEFAULT_WINDOW, *, span_s: float | None = None) -> None:
         if window < 1:
             raise ValueError(f"window must be at least 1 interval, got {window}")
-        self._times = np.zeros(window + 1, dtype=np.int64)
-        self._n = 0
+        self._times: deque[int] = deque(maxlen=window + 1)
         self.span_ns = None if span_s is None else round(span_s * 1e9)
         self.count = 0  # messages ever added
 
     def add(self, t_ns: int) -> None:
-        self._times[self._n % len(self._times)] = t_ns
-        self._n += 1
+        self._times.append(t_ns)
         self.count += 1
 
     def _recent(self, now_ns: int | None) -> np.ndarray:
-        n = min(self._n, len(self._times))
-        start = self._n - n
-        idx = np.arange(start, self._n) % len(self._times)
-        times = self._times[idx]
+        times = np.fromiter(self._times, dtype=np.int64, count=len(self._times))
         if self.span_ns is not None and now_ns is not None:
             times = times[times >= now_ns - self.span_ns]
         return times

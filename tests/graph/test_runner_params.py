@@ -47,6 +47,29 @@ def test_a_recording_makes_every_publisher_wait_for_the_recorder() -> None:
     assert rec["/sava_recorder"]["ros__parameters"]["path"] == "/tmp/x"
 
 
+def test_watchers_are_waited_for_on_top_of_the_graphs_own_subscribers() -> None:
+    """``sava graph --monitor``: the run starts once the monitor listens too, recording or not."""
+    for recorder, own in ((True, 2), (False, 1)):
+        doc = params_document(dataclasses.replace(config(recorder), watchers=1))
+        assert doc["/sava_plant"]["ros__parameters"]["min_state_subscribers"] == own + 1
+        assert doc["/sava_controller"]["ros__parameters"]["min_subscribers"] == own + 1
+        assert doc["/sava_road"]["ros__parameters"]["min_subscribers"] == own + 1
+
+
+def test_nodes_up_fires_once_every_node_has_logged() -> None:
+    from sava_ros.graph.runner import NodesUp
+
+    fired: list[int] = []
+    seen: list[str] = []
+    sink = NodesUp(config(True), lambda: fired.append(1), seen.append)
+    for name in ("sava_recorder", "sava_road", "sava_controller"):
+        sink(f"[{name.removeprefix('sava_')}] [INFO] [1.0] [{name}]: started")
+    assert fired == []
+    sink("[plant] [INFO] [1.0] [sava_plant]: parameters ...")
+    sink("[plant] [INFO] [1.1] [sava_plant]: peers connected: running")
+    assert fired == [1] and len(seen) == 5  # once, and every line passed on
+
+
 def test_every_recording_of_the_runner_carries_the_run_description() -> None:
     cfg = config(True)
     text = params_document(cfg)["/sava_recorder"]["ros__parameters"]["run_info"]
@@ -160,6 +183,9 @@ def test_rig_sim_graph_runs_driver_and_estimator_instead_of_the_plant(tmp_path: 
     assert driver["sim"]["sensor_model"] == "rig" and driver["duration"] == 2.0
     assert driver["min_state_subscribers"] == 2  # estimator and recorder
     assert doc["/sava_estimator"]["ros__parameters"]["min_subscribers"] == 2  # controller and recorder
+    watched = params_document(dataclasses.replace(cfg, watchers=1))
+    assert watched["/sava_valve_driver"]["ros__parameters"]["min_state_subscribers"] == 3
+    assert watched["/sava_estimator"]["ros__parameters"]["min_subscribers"] == 3
     assert doc["/sava_estimator"]["ros__parameters"]["summary_path"] == str(tmp_path / "estimator.json")
     with pytest.raises(GraphError, match="realtime only"):
         dataclasses.replace(config(True, "lockstep"), rig=rig)

@@ -242,3 +242,36 @@ def test_monitor_shows_every_node_and_the_runs_numbers(watched: Watched) -> None
     assert 0 < int(got["recorded"]) <= sum(1 for _ in b.messages())
     assert 0 <= float(got["bag_mb"]) <= sum(p.stat().st_size for p in watched.bag.glob("*.mcap")) / 2**20
     assert float(got["backlog_ms"]) >= 0
+
+
+def test_an_unknown_topic_is_one_line_listing_the_known_ones() -> None:
+    with allocate_domain() as lease:  # an empty domain: only the tool's own topics exist
+        proc = subprocess.run(
+            _sava("topic", "echo", "sava/nope", "--domain", str(lease.domain_id), "--timeout", "0.5"),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    assert proc.returncode == 2 and proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f"sava topic: error: no topic /sava/nope in DDS domain {lease.domain_id} after 0.5 s")
+    assert "known topics: /parameter_events, /rosout" in lines[0] and "--domain N" in lines[0]
+
+
+def test_sava_graph_monitor_watches_its_own_run(tmp_path: Path) -> None:
+    argv = _sava("graph", "--mode", "realtime", "--duration", "2", "--bag", str(tmp_path / "b"), "--monitor")
+    proc = subprocess.run([*argv, "--quiet", "--allow-degraded"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    domain = re.search(r"DDS domain (\d+)$", proc.stdout.split("\nperiods")[0].splitlines()[-1])
+    assert domain, proc.stdout
+    d = domain.group(1)
+    assert proc.stderr.splitlines()[0] == (
+        f"graph in DDS domain {d} (localhost only); watch it with `sava topic list --domain {d}`, "
+        f"`sava monitor --domain {d}`"
+    )
+    snaps = _snapshots(proc.stdout.split("realtime run:")[0])  # the monitor's, then the run's summary
+    assert snaps and all(f"DDS domain {d}," in text for text in proc.stdout.split("sava monitor: ")[1:])
+    _, topics, nodes = max(snaps, key=lambda s: int(s[1].get(STATE.name, ["", "", "", "0"])[3]))
+    assert int(topics[STATE.name][3]) > 0  # it heard the run
+    assert {"/sava_plant", "/sava_controller", "/sava_road", "/sava_recorder"} <= set(nodes)

@@ -221,3 +221,24 @@ def test_rich_table_has_every_row() -> None:
     console.print(render_rich(snap))
     out = console.export_text()
     assert "/sava/state" in out and "1000.0" in out and "/sava_plant" in out and "0.93" in out
+
+
+def test_cli_refuses_bad_options_before_joining_any_domain(capsys: pytest.CaptureFixture[str]) -> None:
+    from sava_ros.cli.main import main as sava
+
+    with pytest.raises(SystemExit) as exit_info:
+        sava(["topic", "list", "--domain", "300"])
+    assert exit_info.value.code == 2 and "DDS domain id 300 is outside 0-232" in capsys.readouterr().err
+    assert sava(["topic", "hz", "/sava/state", "--window", "0"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "sava topic: error: --window: must be at least 1 message interval, got 0"
+    )
+
+
+def test_default_domain_is_the_shells(monkeypatch: pytest.MonkeyPatch) -> None:
+    from sava_ros.cli.topic import default_domain
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", "42")
+    assert default_domain() == 42
+    monkeypatch.delenv("ROS_DOMAIN_ID")
+    assert default_domain() == 0

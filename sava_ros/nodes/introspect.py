@@ -9,6 +9,7 @@ a leading underscore, the ROS convention for hidden nodes, so they do not list t
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import time
@@ -218,8 +219,9 @@ class HzNode(LoopNode):
 
 
 class MonitorNode(LoopNode):
-    """``sava monitor``: subscribes to every topic of the graph (best effort: it never slows a publisher)
-    and hands a :class:`Snapshot` to ``show`` once a second (``once``: one snapshot, then the end)."""
+    """``sava monitor``: subscribes to every topic of the graph (best effort: it never slows a publisher;
+    /diagnostics reliable, as published, so a node's final status is not lost) and hands a
+    :class:`Snapshot` to ``show`` once a second (``once``: one snapshot, then the end)."""
 
     def __init__(self, domain_id: int, show: Callable[[Snapshot], None], *, once: bool = False) -> None:
         super().__init__("_sava_monitor")
@@ -245,6 +247,8 @@ class MonitorNode(LoopNode):
             except (ImportError, AttributeError, ValueError):
                 continue  # listed with its type, no rate
             qos = QosSpec(reliability="best_effort", durability="volatile", history="keep_last", depth=TOOL_DEPTH)
+            if name == DIAGNOSTICS.name:  # a few messages a second, and a node's last one is its final state
+                qos = dataclasses.replace(DIAGNOSTICS.qos, depth=TOOL_DEPTH)
 
             def on_message(data: bytes, info: dict[str, int], topic: str = name) -> None:
                 self.model.on_message(topic, info["received_timestamp"])
@@ -279,19 +283,19 @@ def enter_domain(domain_id: int) -> None:
 def run_tool(domain_id: int, build: Callable[[], LoopNode]) -> int:
     """Join ``domain_id``, run the node ``build()`` makes until it finishes or SIGINT/SIGTERM, tear down.
 
-    A SavaError (an unknown topic) propagates after the teardown, for the CLI to print as one line."""
+    While the node is built (discovery: waiting for a topic) Ctrl-C is Python's KeyboardInterrupt, which
+    the CLI turns into "interrupted"; from then on the runtime's handler ends the loop cleanly (an echo
+    prints what had arrived). A SavaError (an unknown topic) propagates after the teardown, for the CLI to
+    print as one line."""
     enter_domain(domain_id)
-    watcher = SignalWatcher()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO, domain_id=domain_id)
     runtime = Runtime()
-    watcher.runtime = runtime
     nodes: list[LoopNode] = []
     try:
         node = build()
         nodes.append(node)
         runtime.add(node)
-        if watcher.received:
-            runtime.request_stop(watcher.received[0])
+        SignalWatcher().runtime = runtime
         runtime.run()
     finally:
         teardown(None, nodes, code=0, name="sava")

@@ -30,8 +30,9 @@ class MessageDecoder:
         self._factory = DecoderFactory()
         self._decoders: dict[str, Callable[[bytes], Any]] = {}
 
-    def can_decode(self, type_name: str) -> bool:
-        return type_name in supported_types()
+    def require(self, type_name: str) -> None:
+        """Raise the GraphError that names the supported types unless ``type_name`` is one of them."""
+        self._decoder(type_name)
 
     def _decoder(self, type_name: str) -> Callable[[bytes], Any]:
         decoder = self._decoders.get(type_name)

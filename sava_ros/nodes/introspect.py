@@ -164,8 +164,7 @@ class EchoNode(LoopNode):
         self.topic = normalise_topic(topic)
         self.type_name = find_topic(self, self.topic, domain_id, timeout_s)
         self.decode = MessageDecoder()
-        if not self.decode.can_decode(self.type_name):
-            self.decode(self.type_name, b"")  # raises the GraphError that names the supported types
+        self.decode.require(self.type_name)  # before subscribing: one line naming what sava can decode
         self.once = once
         self.rows = CsvRows(self.type_name) if csv else None
         self.add_input(

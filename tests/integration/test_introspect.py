@@ -259,6 +259,7 @@ def test_an_unknown_topic_is_one_line_listing_the_known_ones() -> None:
     assert "known topics: /parameter_events, /rosout" in lines[0] and "--domain N" in lines[0]
 
 
+@pytest.mark.slow  # a second graph run; the tools' side of it is in the fixture above
 def test_sava_graph_monitor_watches_its_own_run(tmp_path: Path) -> None:
     argv = _sava("graph", "--mode", "realtime", "--duration", "2", "--bag", str(tmp_path / "b"), "--monitor")
     proc = subprocess.run([*argv, "--quiet", "--allow-degraded"], capture_output=True, text=True, timeout=300)

@@ -125,6 +125,9 @@ def test_an_unsupported_type_is_one_clear_error() -> None:
     assert {JS, DA} <= set(supported_types())
     with pytest.raises(GraphError, match="cannot decode geometry_msgs/msg/Twist: it ships schemas for"):
         MessageDecoder()("geometry_msgs/msg/Twist", b"")
+    with pytest.raises(GraphError, match="sensor_msgs/msg/JointState"):  # the message lists what it can
+        MessageDecoder().require("geometry_msgs/msg/Twist")
+    MessageDecoder().require(JS)
 
 
 # ------------------------------------------------------------------------------------------- rates

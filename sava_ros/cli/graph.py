@@ -5,7 +5,12 @@ serial --device PORT`` the driver on a serial device (a rig, or the fake device 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
+import signal
+import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -83,6 +88,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--no-progress",
         action="store_true",
         help="no live status line (shown only when stderr is a terminal: the wall time of the run so far)",
+    )
+    p.add_argument(
+        "--monitor",
+        action="store_true",
+        help="run `sava monitor` in the graph's domain while the graph runs (the run waits for it to "
+        "listen; the nodes' logs are not echoed on a terminal, where the live table is)",
     )
     p.add_argument(
         "--allow-degraded",
@@ -253,16 +264,26 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
+    from sava_ros.graph.domain import allocate_domain
+    from sava_ros.graph.runner import NodesUp
+
+    on_terminal_monitor = args.monitor and sys.stdout.isatty()  # the live table owns the terminal
     # wall time against what to expect: lockstep runs as fast as the graph allows; both start up first
     expect = "realtime run" if cfg.mode is Mode.REALTIME else "simulated, lockstep"
     status = WallClockStatus(
         desc="sava graph",
         postfix=f"(nodes starting, then {args.duration:g} s {expect})",
-        enabled=False if args.no_progress else None,
+        enabled=False if (args.no_progress or on_terminal_monitor) else None,
     )
-    sink = (lambda line: None) if args.quiet else (lambda line: echo(line, status.bar))
-    with status:
-        result = run_graph(cfg, sink=sink, single_process=args.single_process)
+    quiet = args.quiet or on_terminal_monitor
+    sink: Callable[[str], None] = (lambda line: None) if quiet else (lambda line: echo(line, status.bar))
+    with allocate_domain() as lease:
+        echo(watch_hint(lease.domain_id), status.bar)
+        with Monitor(lease.domain_id) if args.monitor else contextlib.nullcontext() as monitor, status:
+            if monitor is not None:  # the run waits for it to subscribe; it starts once the nodes are up
+                cfg = dataclasses.replace(cfg, watchers=cfg.watchers + 1)
+                sink = NodesUp(cfg, monitor.start, sink)
+            result = run_graph(cfg, sink=sink, single_process=args.single_process, lease=lease)
     print(format_summary(result))
     if args.bag is not None:
         from sava_ros.bag import format_info, info
@@ -279,6 +300,42 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def watch_hint(domain_id: int) -> str:
+    """The line ``sava graph`` starts with: where the run is and how to look at it while it runs."""
+    return (
+        f"graph in DDS domain {domain_id} (localhost only); watch it with `sava topic list --domain {domain_id}`, "
+        f"`sava monitor --domain {domain_id}`"
+    )
+
+
+class Monitor:
+    """``sava monitor --domain N`` as a child process: :meth:`start` it (once the graph's nodes are up,
+    ``NodesUp``), and leaving the ``with`` block stops it with SIGINT."""
+
+    def __init__(self, domain_id: int) -> None:
+        self.domain_id = domain_id
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def start(self) -> None:
+        argv = [sys.executable, "-m", "sava_ros.cli.main", "monitor", "--domain", str(self.domain_id)]
+        self.proc = subprocess.Popen(argv)
+
+    def __enter__(self) -> Monitor:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        if self.proc is None:
+            return
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout=MONITOR_STOP_S)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+
+#: How long the monitor gets to end after the run [s].
+MONITOR_STOP_S = 10.0
 #: A run in which fewer than this share of the steps had an accepted command did not test the controller.
 CONTROLLED_FRACTION = 0.9
 #: Exit code of a run that completed but whose control did not happen (``--allow-degraded`` turns it to 0).

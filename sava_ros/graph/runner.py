@@ -23,6 +23,7 @@ client.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import errno
 import json
@@ -40,7 +41,7 @@ import yaml
 
 from sava_ros.contract import DIAGNOSTICS, STATE_ESTIMATE, Mode, RunInfo
 from sava_ros.errors import GraphError
-from sava_ros.graph.domain import allocate_domain
+from sava_ros.graph.domain import DomainLease, allocate_domain
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
 from sava_ros.hardware.options import SerialOptions, SimOptions
 from sava_ros.models.params import PlantParams, to_dict
@@ -107,6 +108,9 @@ class GraphConfig:
     recorder: RecorderRunConfig | None = None  # None: no bag
     rig: RigConfig | None = None  # None: the plant node; else driver (sim or serial backend) + estimator
     foxglove: FoxgloveRunConfig | None = None  # None: no live view
+    #: Subscribers besides the graph's own that each control-loop topic must have before the run starts
+    #: (``sava graph --monitor``: the monitor sees the whole run, and never stands in for the recorder).
+    watchers: int = 0
 
     def __post_init__(self) -> None:
         if self.rig is not None and self.mode is not Mode.REALTIME:
@@ -279,9 +283,9 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
     ``summary_dir``, where each node writes its run summary)."""
     doc: dict[str, Any] = {"/**": {"ros__parameters": {**_flat(cfg.params)}}}
     plant, controller, road = cfg.plant, cfg.controller, cfg.road
-    # nothing starts before the recorder and the live view listen too, so the bag and the view miss nothing
-    # (only the start waits for them: a listener that dies later holds nobody)
-    subs = 1 + (cfg.recorder is not None) + (cfg.foxglove is not None)
+    # nothing starts before the recorder, the live view and the watchers listen too, so the bag and the
+    # view miss nothing (only the start waits for them: a listener that dies later holds nobody)
+    subs = 1 + (cfg.recorder is not None) + (cfg.foxglove is not None) + cfg.watchers
     if subs > 1:
         plant = dataclasses.replace(plant, min_state_subscribers=max(plant.min_state_subscribers, subs))
         controller = dataclasses.replace(controller, min_subscribers=max(controller.min_subscribers, subs))
@@ -294,10 +298,10 @@ def params_document(cfg: GraphConfig, summary_dir: Path | None = None) -> dict[s
             controller, state_topic=STATE_ESTIMATE.name, min_subscribers=controller.min_subscribers
         )
         del sections["road"]  # the simulated rig carries its own road (SimOptions.road): see node_order
-        sections["estimator"] = dataclasses.replace(  # the controller, recorder and view hear every estimate
+        sections["estimator"] = dataclasses.replace(  # the controller, recorder, view and watchers hear every estimate
             cfg.rig.estimator, min_subscribers=max(cfg.rig.estimator.min_subscribers, subs)
         )
-        # the estimator, the recorder and the view hear the rig's first sample
+        # the estimator, the recorder, the view and the watchers hear the rig's first sample
         sections["valve_driver"] = dataclasses.replace(
             cfg.rig.driver, min_state_subscribers=max(cfg.rig.driver.min_state_subscribers, subs)
         )
@@ -376,6 +380,30 @@ def check_port_free(host: str, port: int) -> None:
             raise GraphError(f"cannot serve Foxglove on {host}:{port}: {why}") from err
 
 
+class NodesUp:
+    """A log sink (``run_graph(sink=...)``) that calls ``on_up()`` once, when every node of the run has
+    logged its first line, which each node does when it is built: its DDS participant exists.
+
+    A tool that joins the domain after that (``sava graph --monitor``, a test's ``sava topic echo``) takes
+    a later participant id: with localhost-only discovery a new participant reaches the first few ids of
+    the domain at once and the others only as discovery goes round, so the graph's own nodes come first.
+    Every line is passed on to ``sink``."""
+
+    def __init__(self, cfg: GraphConfig, on_up: Callable[[], None], sink: Callable[[str], None] | None = None) -> None:
+        self._waiting = {f"[{NODE_NAMES[k]}]" for k in node_order(cfg)}
+        self._on_up: Callable[[], None] | None = on_up
+        self._sink = sink
+
+    def __call__(self, line: str) -> None:
+        if self._on_up is not None:
+            self._waiting = {name for name in self._waiting if name not in line}
+            if not self._waiting:
+                on_up, self._on_up = self._on_up, None
+                on_up()
+        if self._sink is not None:
+            self._sink(line)
+
+
 def _ender(cfg: GraphConfig) -> str:
     """The node whose end is the end of the run."""
     return "valve_driver" if cfg.rig is not None else "plant"
@@ -387,8 +415,12 @@ def run_graph(
     sink: Callable[[str], None] | None = None,
     env: Mapping[str, str] | None = None,
     single_process: bool = False,
+    lease: DomainLease | None = None,
 ) -> GraphRun:
-    """Run the graph to completion. Raises GraphError when a node dies or ends without its summary."""
+    """Run the graph to completion. Raises GraphError when a node dies or ends without its summary.
+
+    ``lease``: run in this domain, which the caller holds (and releases), e.g. to watch the run with
+    ``sava monitor --domain N`` from its start; by default the run leases one of its own."""
     if cfg.recorder is not None and Path(cfg.recorder.path).exists() and any(Path(cfg.recorder.path).iterdir()):
         raise GraphError(f"bag directory {cfg.recorder.path} exists and is not empty; choose a new --bag name")
     if cfg.rig is not None and single_process:
@@ -397,7 +429,8 @@ def run_graph(
         check_port_free(cfg.foxglove.host, cfg.foxglove.port)
     duration = cfg.rig.driver.duration if cfg.rig is not None else cfg.plant.duration
     timeout = START_ALLOWANCE_S + (LOCKSTEP_WALL_PER_SIM_S if cfg.mode is Mode.LOCKSTEP else 1.5) * duration
-    with tempfile.TemporaryDirectory(prefix="sava_graph_") as tmp, allocate_domain() as lease:
+    held = contextlib.nullcontext(lease) if lease is not None else allocate_domain()
+    with tempfile.TemporaryDirectory(prefix="sava_graph_") as tmp, held as lease:
         summary_dir = Path(tmp)
         params_file = write_params_file(cfg, summary_dir / "params.yaml", summary_dir)
         child_env = lease.env(env)

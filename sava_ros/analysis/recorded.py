@@ -54,6 +54,7 @@ from sava_ros.errors import BagError, SavaError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, layout_for
 from sava_ros.models.params import PlantParams, from_dict
+from sava_ros.sim.loops import degraded_reason
 from sava_ros.sim.result import SimResult
 
 #: A log-time interval longer than this many median intervals counts as a gap.
@@ -166,6 +167,11 @@ class RecordedRun:
     answered: np.ndarray
     """(N,) bool: a recorded command answers state k (else ``result.cmd[k]`` is held, not recorded)."""
     warnings: tuple[str, ...] = field(default=())
+    stretch: tuple[int, int] | None = None
+    """States [start, stop) of the longest stretch without a missing period, when periods are missing
+    (a damaged chunk, a late realtime tick): the metrics use it (they need uniform sampling)."""
+    degraded: str = ""
+    """Why this run's control did not happen (:func:`~sava_ros.sim.loops.degraded_reason`), else empty."""
 
     @property
     def case(self) -> Case:
@@ -244,7 +250,9 @@ def _collect(path: Path) -> _Stream:
         out.warnings.append(f"{undecodable} messages in all did not decode")
     if bag.problems:
         n = sum(len(v) for v in out.log_times.values())
-        out.warnings.insert(0, str(problems_error(bag.path, bag.problems, messages_read=n)))
+        listed = int(bag.metadata["message_count"]) if bag.metadata is not None else 0
+        lost = f"; {listed - n} of the {listed} messages metadata.yaml lists were lost" if listed > n else ""
+        out.warnings.insert(0, str(problems_error(bag.path, bag.problems, messages_read=n)) + lost)
     return out
 
 
@@ -433,6 +441,53 @@ def _run_timing(
     )
 
 
+def longest_stretch(stamps: np.ndarray, period_ns: float) -> tuple[int, int]:
+    """States [start, stop) of the longest run of consecutive periods (no step longer than
+    MISSING_PERIOD_FACTOR periods); the first of equally long ones."""
+    breaks = np.flatnonzero(np.diff(stamps) > MISSING_PERIOD_FACTOR * period_ns) + 1
+    edges = np.concatenate(([0], breaks, [len(stamps)]))
+    longest = int(np.argmax(np.diff(edges)))
+    return int(edges[longest]), int(edges[longest + 1])
+
+
+def _gap_warning(stamps: np.ndarray, timing: RunTiming, stretch: tuple[int, int]) -> str:
+    """What was lost (periods, spans) and which part of the run the metrics use."""
+    period_ns = ns_from_s(timing.period_s)
+    steps = np.diff(stamps)
+    at = np.flatnonzero(steps > MISSING_PERIOD_FACTOR * period_ns)
+    first = int(stamps[0])
+    spans = [f"{s_from_ns(int(stamps[k]) - first):.3f}-{s_from_ns(int(stamps[k + 1]) - first):.3f} s" for k in at]
+    shown = ", ".join(spans[:5]) + (f" and {len(spans) - 5} more" if len(spans) > 5 else "")
+    a, b = stretch
+    return (
+        f"{timing.missing_periods} control periods ({timing.missing_periods * timing.period_s:.3g} s) are missing "
+        f"from the record, in {len(spans)} span(s) after the first state: {shown}; the metrics use the longest "
+        f"uninterrupted stretch, {s_from_ns(int(stamps[a]) - first):.3f}-{s_from_ns(int(stamps[b - 1]) - first):.3f} s "
+        f"({b - a} of {len(stamps)} states)"
+    )
+
+
+def _degraded(diagnostics: Mapping[str, NodeDiagnostics], answered: np.ndarray) -> str:
+    """Did control happen, judged from the bag: the plant's last diagnostics (accepted commands and steps,
+    road-stale periods) when it recorded them, else the share of states a recorded command answers."""
+    plant = diagnostics.get("sava/plant")
+    values = plant.values if plant is not None else {}
+
+    def number(key: str) -> int | None:
+        try:
+            return int(values[key])
+        except (KeyError, ValueError):
+            return None
+
+    steps, accepted = number("steps"), number("commands_accepted")
+    stale = number("road_stale_steps") or 0
+    if steps is not None and accepted is not None:
+        return degraded_reason(steps, accepted, stale, why_unaccepted=" (the plant's diagnostics)")
+    return degraded_reason(
+        len(answered), int(np.count_nonzero(answered)), stale, why_unaccepted=" (states answered in the bag)"
+    )
+
+
 def _stale_road_warning(diagnostics: Mapping[str, NodeDiagnostics]) -> str | None:
     """The warning for a run the plant stepped on a stale road (its last diagnostics count the periods)."""
     plant = diagnostics.get("sava/plant")
@@ -485,6 +540,10 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     stale = _stale_road_warning(stream.diagnostics)
     if stale is not None:
         stream.warnings.append(stale)
+    stretch = None
+    if timing.missing_periods and len(stamps) > 1:
+        stretch = longest_stretch(stamps, ns_from_s(timing.period_s))
+        stream.warnings.append(_gap_warning(stamps, timing, stretch))
     for text in stream.warnings:
         warnings.warn(f"bag {path}: {text}", RecordedRunWarning, stacklevel=2)
     return RecordedRun(
@@ -495,4 +554,6 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
         stamps_ns=stamps,
         answered=answers.answered,
         warnings=tuple(stream.warnings),
+        stretch=stretch,
+        degraded=_degraded(stream.diagnostics, answers.answered),
     )

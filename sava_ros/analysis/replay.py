@@ -90,18 +90,18 @@ def infer_road(result: SimResult) -> Road:
 def analysis_view(run: RecordedRun) -> SimResult:
     """The SimResult the metrics take. Lockstep stamps are the sim time itself. Realtime states are stamped
     with the wall time of their publication (jitter), while the plant integrates one fixed period
-    (``integration.dt``) per tick, so the run is put on that grid from 0 — possible only when no period is
-    missing from the record (a late tick that caught up several periods shows as a missing period)."""
-    if run.timing.mode == "lockstep":
-        return run.result
-    if run.timing.missing_periods:
-        raise SavaError(
-            f"bag {run.path}: {run.timing.missing_periods} control periods are missing from the "
-            "realtime recording, so it is not uniformly sampled and the spectra and comfort filters "
-            "cannot use it"
+    (``integration.dt``) per tick, so the run is put on that grid from 0. The spectra and comfort filters
+    need uniform sampling: when periods are missing (a damaged chunk, a late tick that caught up several),
+    the view is the longest uninterrupted stretch (``run.stretch``; the run's warnings say what was lost)."""
+    result = run.result
+    if run.stretch is not None:
+        a, b = run.stretch
+        result = dataclasses.replace(
+            result, t=result.t[a:b], x=result.x[a:b], cmd=result.cmd[a:b], road=result.road[a:b]
         )
-    n = len(run.result.t)
-    return dataclasses.replace(run.result, t=np.arange(n) * run.result.params.integration.dt)
+    if run.timing.mode == "lockstep":
+        return result
+    return dataclasses.replace(result, t=np.arange(len(result.t)) * result.params.integration.dt)
 
 
 def run_metrics(

@@ -56,12 +56,28 @@ def runs_table(a: Analysis) -> str:
             str(len(m.view.t)),
             f"{m.view.t[-1] - m.view.t[0]:.3f}",
             str(len(m.run.warnings)),
+            "DEGRADED" if m.run.degraded else "ok",
         ]
         for m in a.runs
     ]
     return T.markdown_table(
-        ["bag", "model", "road", "case", "mode", "states", "duration [s]", "warnings"], rows, numeric_from=5
+        ["bag", "model", "road", "case", "mode", "states", "duration [s]", "warnings", "control"],
+        rows,
+        numeric_from=5,
     )
+
+
+def degraded_lines(a: Analysis) -> list[str]:
+    """One loud line per run whose control did not happen (the same text ``sava analyze`` prints)."""
+    return [
+        f"WARNING: {m.run.path}: degraded run: {m.run.degraded}; {DEGRADED_CONSEQUENCE}"
+        for m in a.runs
+        if m.run.degraded
+    ]
+
+
+#: What a degraded run means for its figures (printed after the reason).
+DEGRADED_CONSEQUENCE = "its metrics do not describe the controlled system"
 
 
 def metrics_table(a: Analysis) -> str:
@@ -169,6 +185,7 @@ def report_markdown(a: Analysis) -> str:
         "/ half stroke ((!) exceeds the rattle space), valve switches per second, static stroke offset over the "
         "second half. Timing from the bag: log time = recorder receipt, publish time = the sender's.",
         "",
+        *[f"**{line}**\n" for line in degraded_lines(a)],
         "## Runs",
         "",
         runs_table(a),
@@ -261,6 +278,7 @@ def results(a: Analysis) -> dict[str, Any]:
                     for d in m.run.diagnostics.values()
                 },
                 "warnings": list(m.run.warnings),
+                "degraded": m.run.degraded,
             }
         )
     out: dict[str, Any] = {"runs": runs}

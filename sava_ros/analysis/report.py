@@ -24,6 +24,7 @@ from sava_ros.control.lyapunov import DEFAULT_GAINS_FILE, default_gains
 from sava_ros.errors import SavaError
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams
+from sava_ros.paths import output_dir
 from sava_ros.road.swell import RideSwell
 
 if TYPE_CHECKING:
@@ -428,13 +429,5 @@ def write_outputs(rep: Reproduction, out: Path) -> list[Path]:
 
 
 def prepare_out(out: Path) -> Path:
-    """Create the output directory; a path that is a file or cannot be created is one clear error."""
-    if out.exists() and not out.is_dir():
-        raise SavaError(f"--out {out} is a file, not a directory; pass a directory path")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise SavaError(f"cannot create the output directory {out}: {err.strerror or err}") from err
-    if not os.access(out, os.W_OK):
-        raise SavaError(f"the output directory {out} is not writable")
-    return out
+    """Create the output directory (``--out``); a file, a read-only or uncreatable path is one clear error."""
+    return output_dir(out, flag="--out")

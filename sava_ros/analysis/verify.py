@@ -46,21 +46,30 @@ class Mismatch:
 
 @dataclass(frozen=True)
 class Verification:
-    """The outcome of a controller regression on one bag."""
+    """The outcome of a controller regression on one bag.
+
+    Counts are of states: ``compared`` had a recorded answer, ``mismatches`` of those were answered
+    differently, ``unanswered`` had none. In lockstep every state but the last must be answered, so an
+    unanswered one fails the check (``missing``); in realtime the controller skips stale states by design
+    (and its timer may answer one state twice), so unanswered states are only counted.
+    """
 
     controller: str
     case: Case
     compared: int
     """States whose recorded answer was compared."""
     mismatch: Mismatch | None
+    """The first failing state: a differing answer, or (lockstep) a state the bag holds no answer to."""
     mismatches: int
-    """States whose answer differs (the first is ``mismatch``)."""
+    """Compared states whose answer differs (at most ``compared``)."""
     unanswered: int
     """States the bag holds no command for (the last one may be cut off by the end of the recording)."""
+    missing: int = 0
+    """Lockstep: unanswered states other than the last (each is a failure); 0 in realtime."""
 
     @property
     def ok(self) -> bool:
-        return self.mismatch is None and self.compared > 0
+        return self.mismatches == 0 and self.missing == 0 and self.compared > 0
 
 
 def _pair(a: np.ndarray) -> tuple[float, float]:
@@ -70,25 +79,27 @@ def _pair(a: np.ndarray) -> tuple[float, float]:
 def compare_commands(run: RecordedRun, got: Mapping[int, np.ndarray], *, controller: str, case: Case) -> Verification:
     """Compare the recorded answers of ``run`` with ``got`` (stamp [ns] -> areas) bit for bit.
 
-    A state the bag has no answer to counts as a mismatch unless it is the last one (a recording may stop
-    between a state and its command).
+    Lockstep: a state the bag has no answer to fails the check unless it is the last one (a recording may
+    stop between a state and its command). Realtime: it is skipped (see :class:`Verification`).
     """
+    lockstep = run.timing.mode == "lockstep"
     first: Mismatch | None = None
-    mismatches = compared = 0
+    mismatches = compared = missing = 0
     n = len(run.stamps_ns)
     for k in range(n):
         stamp = int(run.stamps_ns[k])
         new = got.get(stamp)
         if not run.answered[k]:
-            if k == n - 1:
+            if k == n - 1 or not lockstep:
                 continue
+            missing += 1
             expected = None
         else:
             compared += 1
             expected = run.result.cmd[k]
             if new is not None and np.asarray(new, dtype=np.float64).tobytes() == expected.tobytes():
                 continue
-        mismatches += 1
+            mismatches += 1
         if first is None:
             first = Mismatch(
                 k,
@@ -96,7 +107,8 @@ def compare_commands(run: RecordedRun, got: Mapping[int, np.ndarray], *, control
                 None if expected is None else _pair(expected),
                 None if new is None else _pair(np.asarray(new, dtype=np.float64)),
             )
-    return Verification(controller, case, compared, first, mismatches, int(np.count_nonzero(~run.answered)))
+    unanswered = int(np.count_nonzero(~run.answered))
+    return Verification(controller, case, compared, first, mismatches, unanswered, missing)
 
 
 def compute_commands(
@@ -132,9 +144,17 @@ def matching_controllers(run: RecordedRun, case: Case | str | int | None = None,
 
 
 def describe(result: Verification, path: Path) -> str:
-    """One line: the verdict, what was compared and the first mismatch."""
+    """One line: the verdict, what was compared and the first failing state."""
     head = f"{path}: controller {result.controller}, case {result.case.value}"
+    skipped = (
+        f" ({result.unanswered} state(s) without a recorded command not compared)"
+        if result.unanswered and not result.missing
+        else ""
+    )
     if result.ok:
-        return f"{head}: all {result.compared} recorded commands reproduced bit for bit"
+        return f"{head}: all {result.compared} recorded commands reproduced bit for bit{skipped}"
     assert result.mismatch is not None
-    return f"{head}: {result.mismatches} of {result.compared} commands differ; first at {result.mismatch.describe()}"
+    parts = [f"{result.mismatches} of {result.compared} recorded commands differ"]
+    if result.missing:
+        parts.append(f"{result.missing} state(s) before the last have no recorded command")
+    return f"{head}: {'; '.join(parts)}{skipped}; first at {result.mismatch.describe()}"

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from sava_ros.bag.reader import BagMessage, open_bag
+from sava_ros.paths import confined, output_dir
 from sava_ros.timebase import ns_from_stamp, s_from_ns
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -105,8 +106,7 @@ def export_csv(path: str | Path, out_dir: str | Path) -> list[Path]:
     A damaged bag exports every readable message, then raises its problems (a BagError).
     """
     bag = open_bag(path)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(Path(out_dir), flag="--csv")
     columns: dict[str, list[str]] = {}
     joint_topics: set[str] = set()
     seen: dict[str, set[str]] = {}
@@ -128,7 +128,7 @@ def export_csv(path: str | Path, out_dir: str | Path) -> list[Path]:
         for message, msg in bag.decoded():
             writer = writers.get(message.topic)
             if writer is None:
-                file_path = out / csv_name(message.topic)
+                file_path = confined(out, csv_name(message.topic), what="CSV of topic")
                 files[message.topic] = open(file_path, "w", newline="", encoding="utf-8")  # noqa: SIM115
                 writer = csv.writer(files[message.topic])
                 writer.writerow(_TIME_COLUMNS + columns[message.topic])

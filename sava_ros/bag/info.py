@@ -1,9 +1,8 @@
 """``sava bag info``: what a bag holds, as a result object and as ``ros2 bag info`` prints it.
 
-Like rosbag2 (rosbag2_py/src/rosbag2_py/format_bag_metadata.cpp) the numbers come from metadata.yaml
-when it exists; without it (an unfinished recording, or a single ``.mcap``) from each file's summary
-section, and for a file that has none from a scan of its records. Each file is also checked for a
-summary, so an incomplete copy shows up as a problem instead of passing silently.
+The layout is rosbag2's (rosbag2_py/src/rosbag2_py/format_bag_metadata.cpp), but the numbers are what
+the files hold: every file is scanned (chunk CRCs checked), and a metadata.yaml or a summary section whose
+counts contradict the records is reported as a problem, like a damaged chunk or a missing summary.
 """
 
 from __future__ import annotations
@@ -12,8 +11,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from sava_ros.bag.metadata import STORAGE_ID
-from sava_ros.bag.reader import BagProblem, TopicInfo, file_overview, open_bag, problems_error
+from sava_ros.bag.metadata import METADATA_FILE, STORAGE_ID
+from sava_ros.bag.reader import BagProblem, TopicInfo, file_overview, open_bag, problems_error, scanned_topics
 from sava_ros.errors import BagError
 from sava_ros.timebase import NS_PER_S
 
@@ -44,36 +43,47 @@ class BagInfo:
 
 
 def info(path: str | Path) -> BagInfo:
-    """Describe the bag at ``path`` (directory, its metadata.yaml, or one ``.mcap`` file)."""
+    """Describe the bag at ``path`` (directory, its metadata.yaml, or one ``.mcap`` file).
+
+    Every file is scanned record by record (each chunk decompressed and its CRC checked), so a flipped
+    bit is reported under the file it is in, and the counts printed are what the files hold. Where
+    metadata.yaml or a file's summary says otherwise, that is reported as a problem of its own.
+    """
     bag = open_bag(path)
     problems = list(bag.problems_on_open)
     compressions: set[str] = set()
     overviews = []
     for file, summary in zip(bag.files, bag.summaries(), strict=True):
-        if bag.metadata is not None and summary is not None:
-            compressions.update(summary.chunk_compressions)
-            continue
-        overview = file_overview(file, summary)
+        overview = file_overview(file, None)  # the records themselves, never only the index
         overviews.append(overview)
         compressions.update(overview.compressions)
         problems.extend(overview.problems)
-    topics = tuple(bag.topics())
+        if summary is not None and summary.message_count is not None and not overview.problems:
+            held = sum(overview.counts.values())
+            if summary.message_count != held:
+                problems.append(
+                    BagProblem(
+                        "corrupt",
+                        file.name,
+                        -1,
+                        f"its summary says {summary.message_count} messages but its chunks hold {held}; "
+                        f"`sava bag repair {bag.path}` rewrites it",
+                    )
+                )
+    topics = tuple(scanned_topics(overviews))
+    spans = [(o.start_ns, o.end_ns) for o in overviews if sum(o.counts.values())]
+    start = min((s for s, _ in spans), default=0)
+    duration = max((e for _, e in spans), default=0) - start
+    count = sum(t.message_count for t in topics)
+    files = tuple(f.name for f in bag.files)
+    distro, storage = "", STORAGE_ID
     if bag.metadata is not None:
         meta = bag.metadata
         files = tuple(meta["relative_file_paths"])
-        start = int(meta["starting_time"]["nanoseconds_since_epoch"])
-        duration = int(meta["duration"]["nanoseconds"])
-        count = int(meta["message_count"])
         distro = str(meta.get("ros_distro") or "")
         storage = str(meta["storage_identifier"])
-    else:
-        files = tuple(f.name for f in bag.files)
-        spans = [(o.start_ns, o.end_ns) for o in overviews if sum(o.counts.values())]
-        start = min((s for s, _ in spans), default=0)
-        duration = max((e for _, e in spans), default=0) - start
-        count = sum(t.message_count for t in topics)
-        distro = ""
-        storage = STORAGE_ID
+        if (contradiction := _metadata_contradiction(meta, topics)) is not None:
+            problems.append(BagProblem("corrupt", METADATA_FILE, -1, contradiction))
     parts = bag.files if bag.bag_dir is None else [p for p in bag.path.iterdir() if p.is_file()]
     return BagInfo(
         path=bag.path,
@@ -87,6 +97,29 @@ def info(path: str | Path) -> BagInfo:
         topics=topics,
         compression=", ".join(sorted(c or "none" for c in compressions)) or "none",
         problems=tuple(problems),
+    )
+
+
+def _metadata_contradiction(meta: dict[str, object], topics: tuple[TopicInfo, ...]) -> str | None:
+    """What metadata.yaml's counts say that the files do not hold, or ``None`` when they agree."""
+    held = {t.name: t.message_count for t in topics}
+    listed = {
+        t["topic_metadata"]["name"]: int(t["message_count"])
+        for t in meta["topics_with_message_count"]  # type: ignore[attr-defined]
+    }
+    total = int(meta["message_count"])  # type: ignore[call-overload]
+    differ = [
+        f"{name} {listed.get(name, 0)} vs {held.get(name, 0)}"
+        for name in sorted(set(listed) | set(held))
+        if listed.get(name, 0) != held.get(name, 0)
+    ]
+    if not differ and total == sum(held.values()):
+        return None
+    detail = f" ({', '.join(differ[:5])}{', ...' if len(differ) > 5 else ''})" if differ else ""
+    return (
+        f"its counts contradict the files: it says {total} messages, the files hold "
+        f"{sum(held.values())}{detail}; the counts above are the files' own, "
+        "`sava bag repair` rewrites metadata.yaml"
     )
 
 

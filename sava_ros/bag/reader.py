@@ -35,6 +35,7 @@ from sava_ros.bag.errors import (
 )
 from sava_ros.bag.metadata import METADATA_FILE, SERIALIZATION_FORMAT, dump_yaml, read_metadata_file
 from sava_ros.errors import BagError
+from sava_ros.paths import UnsafePathError, confined
 
 ProblemKind = Literal["truncated", "corrupt", "missing"]
 
@@ -139,14 +140,27 @@ class Bag:
                 if not check_magic(path):
                     raise NotABagError(f"{path} is not an MCAP file (no MCAP magic); give a rosbag2 MCAP bag")
                 return [path]
-        mcaps = sorted(path.glob("*.mcap"), key=_file_order)
+        mcaps = []
+        for found in sorted(path.glob("*.mcap"), key=_file_order):
+            try:
+                mcaps.append(confined(path, found.name, what="bag file"))
+            except UnsafePathError as err:
+                self.problems_on_open.append(BagProblem("corrupt", found.name, -1, f"ignored: {err}"))
         if (path / METADATA_FILE).exists():
             try:
                 self.metadata = read_metadata_file(path)
+                listed = [
+                    confined(path, rel, what=f"{METADATA_FILE}: relative_file_paths entry")
+                    for rel in self.metadata["relative_file_paths"]
+                ]
+            except UnsafePathError as err:  # nothing outside the bag is ever read or rewritten
+                self.metadata = None
+                self.problems_on_open.append(
+                    BagProblem("corrupt", METADATA_FILE, -1, f"ignored: {err}; reading the bag's own .mcap files")
+                )
             except BagError as err:
                 self.problems_on_open.append(BagProblem("corrupt", METADATA_FILE, -1, str(err)))
             else:
-                listed = [path / rel for rel in self.metadata["relative_file_paths"]]
                 for f in listed:
                     if not f.is_file():
                         self.problems_on_open.append(BagProblem("missing", f.name, -1, "listed but not found"))
@@ -257,25 +271,22 @@ class Bag:
                 )
                 for t in self.metadata["topics_with_message_count"]
             ]
-        found: dict[str, TopicInfo] = {}
-        counts: dict[str, int] = {}
-        for file, summary in zip(self.files, self.summaries(), strict=True):
-            overview = file_overview(file, summary)
-            for channel, type_name in overview.channels:
-                found.setdefault(channel.topic, _topic_info(channel, type_name))
-            for topic, n in overview.counts.items():
-                counts[topic] = counts.get(topic, 0) + n
-        return [
-            TopicInfo(
-                t.name,
-                t.type,
-                counts.get(t.name, 0),
-                t.serialization_format,
-                t.type_hash,
-                t.offered_qos_profiles,
-            )
-            for t in found.values()
-        ]
+        return scanned_topics(file_overview(f, s) for f, s in zip(self.files, self.summaries(), strict=True))
+
+
+def scanned_topics(overviews: Iterable[FileOverview]) -> list[TopicInfo]:
+    """Every topic the files declare, with the messages they hold (summed over the files)."""
+    found: dict[str, TopicInfo] = {}
+    counts: dict[str, int] = {}
+    for overview in overviews:
+        for channel, type_name in overview.channels:
+            found.setdefault(channel.topic, _topic_info(channel, type_name))
+        for topic, n in overview.counts.items():
+            counts[topic] = counts.get(topic, 0) + n
+    return [
+        TopicInfo(t.name, t.type, counts.get(t.name, 0), t.serialization_format, t.type_hash, t.offered_qos_profiles)
+        for t in found.values()
+    ]
 
 
 def _topic_info(channel: ChannelRecord, type_name: str) -> TopicInfo:

@@ -14,6 +14,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml
+
 from sava_ros.bag._mcap import ChannelRecord, MessageRecord, Scanner, SchemaRecord
 from sava_ros.bag.metadata import (
     SERIALIZATION_FORMAT,
@@ -23,7 +25,14 @@ from sava_ros.bag.metadata import (
     write_metadata_file,
 )
 from sava_ros.bag.reader import BagProblem, open_bag
-from sava_ros.bag.writer import DEFAULT_CHUNK_SIZE, ChannelSpec, Compression, McapFileWriter
+from sava_ros.bag.writer import (
+    CUSTOM_DATA_RECORD,
+    DEFAULT_CHUNK_SIZE,
+    METADATA_RECORD,
+    ChannelSpec,
+    Compression,
+    McapFileWriter,
+)
 
 ORIGINAL_SUFFIX = ".orig"
 _TMP_SUFFIX = ".repairing"
@@ -73,13 +82,38 @@ def _compression_of(codecs: set[str]) -> Compression:
     return "zstd"
 
 
+def _take_custom_data(custom: dict[str, str], name: str, data: dict[str, str]) -> None:
+    """Collect the bag's custom_data (the run description) from a file's metadata records: the record
+    written when the file was opened, or the ``rosbag2`` record of a closed file."""
+    if name == CUSTOM_DATA_RECORD:
+        for key, value in data.items():
+            custom.setdefault(key, value)
+    elif name == METADATA_RECORD:
+        try:
+            found = yaml.safe_load(data.get("serialized_metadata", "")) or {}
+        except yaml.YAMLError:
+            return
+        listed = found.get("custom_data") if isinstance(found, dict) else None
+        if isinstance(listed, dict):
+            for key, value in listed.items():
+                if isinstance(key, str) and isinstance(value, str):
+                    custom.setdefault(key, value)
+
+
 def _rewrite(
-    src: Path, topics: dict[str, _TopicAcc], done: list[FileStats], *, chunk_size: int, keep_original: bool
+    src: Path,
+    topics: dict[str, _TopicAcc],
+    done: list[FileStats],
+    custom: dict[str, str],
+    *,
+    chunk_size: int,
+    keep_original: bool,
 ) -> tuple[FileStats, list[BagProblem]]:
     """Copy every readable message of ``src`` into a fresh file that replaces it."""
     probe = Scanner(src)
-    for _ in probe.records():  # a cheap first pass finds the codec to keep and whether anything is wrong
-        pass
+    for rec in probe.records():  # a cheap first pass finds the codec to keep and whether anything is wrong
+        if isinstance(rec, tuple):
+            _take_custom_data(custom, rec[1], rec[2])
     if probe.complete and not probe.problems:
         return _stats_of(src, topics), []
     tmp = src.with_name(src.name + _TMP_SUFFIX)
@@ -90,6 +124,8 @@ def _rewrite(
         chunk_size=chunk_size,
         chunk_interval_ns=None,
     )
+    if custom:
+        out.add_metadata(CUSTOM_DATA_RECORD, custom)
     scanner = Scanner(src)
     schemas: dict[int, SchemaRecord] = {}
     channels: dict[int, tuple[int, str]] = {}  # source channel id -> (new id, topic)
@@ -106,7 +142,7 @@ def _rewrite(
                 out.write(new_id, rec.data, rec.log_time, rec.publish_time)
                 topics[topic].count += 1
         stats = FileStats(src.name, *_span(out), out.message_count)
-        out.close(_metadata([*done, stats], topics))
+        out.close(_metadata([*done, stats], topics, custom))
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -163,13 +199,14 @@ def _topic_acc(topics: dict[str, _TopicAcc], rec: ChannelRecord, schema: SchemaR
     )
 
 
-def _metadata(files: list[FileStats], topics: dict[str, _TopicAcc]) -> dict[str, object]:
+def _metadata(files: list[FileStats], topics: dict[str, _TopicAcc], custom: dict[str, str]) -> dict[str, object]:
     return bag_metadata(
         files=files,
         topics=[
             TopicStats(name, t.type, t.qos_text, t.type_hash, t.count, t.serialization_format)
             for name, t in topics.items()
         ],
+        custom_data=custom,
     )
 
 
@@ -183,11 +220,14 @@ def repair(path: str | Path, *, keep_original: bool = True, chunk_size: int = DE
     topics: dict[str, _TopicAcc] = {}
     done: list[FileStats] = []
     results: list[RepairedFile] = []
+    # the run description: metadata.yaml's when it is readable, else what the files recorded
+    listed = (bag.metadata or {}).get("custom_data")
+    custom = {str(k): str(v) for k, v in listed.items()} if isinstance(listed, dict) else {}
     for src in bag.files:
-        stats, problems = _rewrite(src, topics, done, chunk_size=chunk_size, keep_original=keep_original)
+        stats, problems = _rewrite(src, topics, done, custom, chunk_size=chunk_size, keep_original=keep_original)
         done.append(stats)
         results.append(RepairedFile(src.name, stats.message_count, bool(problems), tuple(problems)))
     write_meta = bag.bag_dir is not None and (bool(bag.problems_on_open) or any(r.rewritten for r in results))
     if write_meta:
-        write_metadata_file(bag.path, _metadata(done, topics))
+        write_metadata_file(bag.path, _metadata(done, topics, custom))
     return RepairReport(bag.path, tuple(results), write_meta)

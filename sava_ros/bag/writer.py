@@ -50,6 +50,9 @@ MIN_SPLIT_SIZE = 1024
 PROFILE = "ros2"
 LIBRARY = "sava_ros bag writer (mcap python)"
 METADATA_RECORD = "rosbag2"
+#: MCAP metadata record holding the bag's custom_data, written when each file is opened, so that the run's
+#: description survives a writer killed before it wrote metadata.yaml (``sava bag repair`` reads it back).
+CUSTOM_DATA_RECORD = "sava_custom_data"
 
 
 def _ns(field: str, value: int) -> int:
@@ -145,6 +148,10 @@ class McapFileWriter:
         with contextlib.suppress(OSError):
             self._sink.close()
 
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """Write a metadata record now (outside any chunk, flushed to the file at once)."""
+        self._mcap.add_metadata(name, dict(data))
+
     def close(self, metadata: Mapping[str, object]) -> None:
         """Write the ``rosbag2`` metadata record, the summary and the footer, then close the file."""
         try:
@@ -226,12 +233,15 @@ class BagWriter:
 
     def _open_file(self) -> McapFileWriter:
         index = len(self._done)
-        return McapFileWriter(
+        file = McapFileWriter(
             self.path / f"{self.path.name}_{index}.mcap",
             compression=self._compression,
             chunk_size=self._chunk_size,
             chunk_interval_ns=self._chunk_interval_ns,
         )
+        if self._custom_data:
+            file.add_metadata(CUSTOM_DATA_RECORD, self._custom_data)
+        return file
 
     @property
     def files(self) -> list[Path]:

@@ -11,7 +11,7 @@ from pathlib import Path
 from sava_ros.analysis.paper import Road
 from sava_ros.analysis.recorded import RecordedRun, RecordedRunWarning, load_recorded_run
 from sava_ros.analysis.replay import analyze
-from sava_ros.analysis.replay_report import write_outputs
+from sava_ros.analysis.replay_report import degraded_lines, write_outputs
 from sava_ros.analysis.report import prepare_out
 from sava_ros.control.base import parse_case
 from sava_ros.control.registry import CONTROLLERS
@@ -81,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
     cases = None if args.cases is None else [parse_case(c) for c in args.cases]
     runs = [load_run(path, args.params, "analyze") for path in args.paths]
     result = analyze(runs, cases=cases, road=None if args.road is None else Road(args.road), controller=args.controller)
+    for line in degraded_lines(result):
+        print(f"sava analyze: {line}", file=sys.stderr)
     paths = write_outputs(result, out)
     tables = len(result.reproduction.tables) if result.reproduction is not None else 0
     for model, road, present in result.incomplete:

@@ -10,9 +10,9 @@ from pathlib import Path
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
-from sava_ros.errors import SavaError
 from sava_ros.graph.runner import GraphConfig, GraphRun, RigConfig, run_graph, with_rt_preset
 from sava_ros.hardware.options import SimOptions
+from sava_ros.paths import new_output_dir
 from sava_ros.road import make_road
 from sava_ros.runconfig import (
     ControllerRunConfig,
@@ -22,6 +22,7 @@ from sava_ros.runconfig import (
     RecorderRunConfig,
     RoadRunConfig,
 )
+from sava_ros.sim.loops import CONTROLLED_FRACTION, degraded_reason
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -162,10 +163,7 @@ def format_summary(run: GraphRun) -> str:
 def run(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     if args.bag is not None:
-        try:
-            args.bag.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
+        new_output_dir(args.bag, flag="--bag")
     sink = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = run_graph(cfg, sink=sink, single_process=args.single_process)
     print(format_summary(result))
@@ -184,8 +182,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-#: A run in which fewer than this share of the steps had an accepted command did not test the controller.
-CONTROLLED_FRACTION = 0.9
 #: Exit code of a run that completed but whose control did not happen (``--allow-degraded`` turns it to 0).
 EXIT_DEGRADED = 3
 
@@ -195,11 +191,6 @@ def degraded(run: GraphRun) -> str:
     s = run.plant
     if s is None:  # a --rig run: the valve driver's guard has the figures
         return ""
-    if s.steps and s.commands_accepted < CONTROLLED_FRACTION * s.steps:
-        return (
-            f"only {s.commands_accepted} of {s.steps} steps had an accepted valve command "
-            f"({s.watchdog_timeouts} watchdog timeouts)"
-        )
-    if s.road_stale_steps:
-        return f"{s.road_stale_steps} steps ran on a stale road sample"
-    return ""
+    return degraded_reason(
+        s.steps, s.commands_accepted, s.road_stale_steps, why_unaccepted=f" ({s.watchdog_timeouts} watchdog timeouts)"
+    )

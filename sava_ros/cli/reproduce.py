@@ -8,6 +8,7 @@ from pathlib import Path
 from sava_ros.analysis.experiments import ExperimentConfig
 from sava_ros.analysis.pipeline import reproduce
 from sava_ros.cli.sweep import add_engine_arguments
+from sava_ros.paths import output_dir
 from sava_ros.studies.engine import open_engine
 
 
@@ -28,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    output_dir(args.out)
     config = ExperimentConfig.quick(seed=args.seed) if args.quick else ExperimentConfig(seed=args.seed)
     # The sensitivity variants run on the study engine; the results are the same as in one process.
     with open_engine(workers=args.workers, scheduler=args.scheduler) as engine:

@@ -16,6 +16,7 @@ from sava_ros.estimation.model import MEASURED
 from sava_ros.estimation.sensors import SensorModel
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams, load_params
+from sava_ros.paths import output_file
 from sava_ros.road import make_road, road_specs
 from sava_ros.road.base import RoadProfile
 from sava_ros.sim.simulate import EstimatedRun, simulate, simulate_estimated
@@ -97,8 +98,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     if out.suffix not in (".csv", ".npz"):
         raise SavaError(f"--out must end in .csv or .npz, got {out.name!r}")
-    if not out.parent.exists():
-        raise SavaError(f"output directory {out.parent} does not exist; create it first")
+    output_file(out)
     result.to_npz(out) if out.suffix == ".npz" else result.to_csv(out)
     a = result.seat_acceleration
     u1, u2 = result.stroke_usage()

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from sava_ros.paths import output_dir
 from sava_ros.studies.engine import open_engine
 from sava_ros.studies.spec import load_spec
 from sava_ros.studies.sweep import run_sweep
@@ -35,6 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)  # every point is checked before a cluster starts
+    output_dir(args.out)
     try:
         with open_engine(workers=args.workers, scheduler=args.scheduler) as engine:
             outcome = run_sweep(spec, args.out, engine, resume=args.resume, progress=not args.no_progress)

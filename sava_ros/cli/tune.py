@@ -10,6 +10,7 @@ from pathlib import Path
 from sava_ros.cli.sweep import add_engine_arguments
 from sava_ros.control.lyapunov import DEFAULT_GAINS_FILE
 from sava_ros.errors import SavaError
+from sava_ros.paths import output_file
 from sava_ros.studies.engine import open_engine
 from sava_ros.studies.tuning import TuneSettings, tune
 
@@ -38,8 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.maxiter < 1 or args.popsize < 2:
         raise SavaError("--maxiter must be >= 1 and --popsize >= 2")
-    if not args.out.parent.is_dir():
-        raise SavaError(f"directory {args.out.parent} does not exist; create it or choose another --out")
+    output_file(args.out)  # before the tuning: a read-only --out must not cost a whole run
     models = ("lumped", "iso") if args.model == "both" else (args.model,)
     settings = TuneSettings(seed=args.seed, maxiter=args.maxiter, popsize=args.popsize)
     t0 = time.perf_counter()

@@ -249,6 +249,20 @@ class PlantLoop:
         return "ok", "running", values
 
 
+#: A run in which fewer than this share of the steps had an accepted command did not test the controller.
+CONTROLLED_FRACTION = 0.9
+
+
+def degraded_reason(steps: int, accepted: int, road_stale_steps: int, *, why_unaccepted: str = "") -> str:
+    """Why a run's control did not happen (empty when it did): ``sava graph`` judges its run summary and
+    ``sava analyze`` a bag with this one rule, so the two never disagree about the same run."""
+    if steps and accepted < CONTROLLED_FRACTION * steps:
+        return f"only {accepted} of {steps} steps had an accepted valve command{why_unaccepted}"
+    if road_stale_steps:
+        return f"{road_stale_steps} steps ran on a stale road sample"
+    return ""
+
+
 @dataclass(frozen=True)
 class PlantSummary:
     """What the plant did in a run: its /diagnostics values and the graph's run summary (typed).

@@ -27,16 +27,22 @@ class OutputPathError(SavaError, OSError):
     """An output path cannot be written: a file where a directory is needed, read-only, no parent..."""
 
 
-#: Longest part of a path quoted in an error message (a hostile file may hold a megabyte of name).
+#: Longest name or path quoted in a message (a hostile file or peer may send a megabyte of name).
 QUOTE_LIMIT = 200
+#: Longest line the package prints or logs (an error, a warning, a node's log line).
+LINE_LIMIT = 1000
 
 
-def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
-    """``repr(value)`` cut to ``limit`` characters with a count of the rest: safe to log or print."""
-    text = repr(value)
+def shorten(text: str, limit: int = QUOTE_LIMIT) -> str:
+    """``text`` cut to ``limit`` characters with a count of the rest: safe to log or print."""
     if len(text) <= limit:
         return text
     return f"{text[:limit]}... ({len(text) - limit} more characters)"
+
+
+def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)``, shortened (see :func:`shorten`): a name from traffic or a file, quoted."""
+    return shorten(repr(value), limit)
 
 
 def confined(base: Path, relative: object, *, what: str) -> Path:
@@ -76,7 +82,7 @@ def output_dir(path: Path, *, flag: str = "--out") -> Path:
     """Create the output directory ``path`` (with parents) and check that it is writable."""
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise OutputPathError(f"{flag} {path} is a file, not a directory; pass a directory path")
+        raise OutputPathError(f"{flag} {path} is not a directory; pass a directory path")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -101,6 +107,6 @@ def new_output_dir(path: Path, *, flag: str) -> Path:
     """Check that the directory ``path`` can be created (it must not exist yet: a writer creates it)."""
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise OutputPathError(f"{flag} {path} is a file, not a directory; pass a directory path")
+        raise OutputPathError(f"{flag} {path} is not a directory; pass a directory path")
     output_dir(path.parent if str(path.parent) else Path("."), flag=f"{flag} {path}: its parent")
     return path

@@ -18,6 +18,7 @@ import yaml
 
 from sava_ros.bag.errors import BagCorruptError, BagNotFoundError
 from sava_ros.bag.qos import QosSpec
+from sava_ros.paths import quote
 
 METADATA_FILE = "metadata.yaml"
 ROOT_KEY = "rosbag2_bagfile_information"
@@ -190,7 +191,7 @@ def read_metadata_file(bag_dir: Path) -> dict[str, Any]:
         raise BagCorruptError(f"{path} has a malformed field ({err!r}); run `sava bag repair {bag_dir}`") from err
     if meta.get("storage_identifier") != STORAGE_ID:
         raise BagCorruptError(
-            f"{path}: storage '{meta.get('storage_identifier')}' is not supported (only mcap); "
+            f"{path}: storage {quote(meta.get('storage_identifier'))} is not supported (only mcap); "
             "convert the bag with `ros2 bag convert`"
         )
     return meta

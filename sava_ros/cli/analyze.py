@@ -35,7 +35,7 @@ def load_run(path: Path, params_file: Path | None, command: str) -> RecordedRun:
         warnings.simplefilter("ignore", RecordedRunWarning)  # printed below in the CLI's format instead
         run = load_recorded_run(path, params)
     for text in run.warnings:
-        print(f"sava {command}: warning: {path}: {text}", file=sys.stderr)
+        print(f"sava {command}: warning: {path}: {text}", file=sys.stderr)  # texts are bounded by the loader
     return run
 
 

@@ -78,6 +78,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    out: Path = args.out
+    if out.suffix not in (".csv", ".npz"):
+        raise SavaError(f"--out must end in .csv or .npz, got {out.name!r}")
+    output_file(out)  # before the run: a bad --out must not cost it
     params = params_from_args(args)
     road = make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
     controller = make_controller(args.controller, params, args.case)
@@ -95,10 +99,6 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress and args.duration >= 20.0,
             meta=meta,
         )
-    out: Path = args.out
-    if out.suffix not in (".csv", ".npz"):
-        raise SavaError(f"--out must end in .csv or .npz, got {out.name!r}")
-    output_file(out)
     result.to_npz(out) if out.suffix == ".npz" else result.to_csv(out)
     a = result.seat_acceleration
     u1, u2 = result.stroke_usage()

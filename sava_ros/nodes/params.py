@@ -188,6 +188,19 @@ def _descriptor(leaf: _Leaf, read_only: bool) -> ParameterDescriptor:
     return desc
 
 
+def _promote_integer_list(node: Node, leaf: _Leaf) -> None:
+    """A float list given as whole numbers (``sim.noise_std:=[0, 0, 1]``: rcl types it as an integer list
+    and refuses a mixed one) is taken as the float list it means, before rclpy checks its type."""
+    override = node._parameter_overrides.get(leaf.name)
+    if (
+        leaf.ros_type is Parameter.Type.DOUBLE_ARRAY
+        and override is not None
+        and override.type_ is Parameter.Type.INTEGER_ARRAY
+    ):
+        values = [float(v) for v in override.value]
+        node._parameter_overrides[leaf.name] = Parameter(leaf.name, Parameter.Type.DOUBLE_ARRAY, values)
+
+
 def declare_dataclass_parameters(
     node: Node,
     cls: type,
@@ -218,11 +231,16 @@ def declare_dataclass_parameters(
         # an empty list cannot carry its element type through rclpy: declare it typed-but-unset instead, so
         # that an override ([1], ["/a"]) is checked against the right type; reading it back gives the default
         empty = value is not dataclasses.MISSING and leaf.item is not None and len(value) == 0
+        _promote_integer_list(node, leaf)
         initial = leaf.ros_type if value is dataclasses.MISSING or empty else leaf.to_ros(value)
         try:
             node.declare_parameter(name, initial, _descriptor(leaf, read_only))
         except InvalidParameterTypeException as err:
-            hint = " (write 5.0, not 5)" if leaf.ros_type is Parameter.Type.DOUBLE else ""
+            hint = {
+                Parameter.Type.DOUBLE: " (write 5.0, not 5)",
+                Parameter.Type.DOUBLE_ARRAY: " (all whole numbers or all with a decimal point: rcl refuses "
+                "a list that mixes 0 and 0.5)",
+            }.get(leaf.ros_type, "")
             raise ParameterError(name, f"expects a {_TYPE_WORDS[leaf.ros_type]} value{hint}") from err
         except InvalidParameterValueException as err:
             meta = leaf.field.metadata

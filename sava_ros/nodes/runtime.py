@@ -54,6 +54,7 @@ from typing import Any, Protocol, TypeVar, runtime_checkable
 import rclpy
 from rclpy.callback_groups import CallbackGroup
 from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -62,10 +63,12 @@ from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
 
 from sava_ros.contract import STACK_DUMP_SIGNAL, QosSpec, Topic
-from sava_ros.errors import SavaError
+from sava_ros.errors import ParameterError, SavaError
 from sava_ros.models.params import PlantParams
+from sava_ros.nodes.bounded_log import BoundedLogger
 from sava_ros.nodes.messages import qos_profile
 from sava_ros.nodes.params import declare_dataclass_parameters, error_line, read_dataclass_parameters
+from sava_ros.paths import shorten
 from sava_ros.realtime.clock import Schedule, monotonic_ns, sleep_until_ns
 from sava_ros.realtime.hygiene import HygieneReport, apply_hygiene, collect_garbage
 from sava_ros.runconfig import NodeRunConfig, unknown_parameter
@@ -202,8 +205,13 @@ class LoopNode(Node):
     #: Keep taking the waking inputs after SIGINT/SIGTERM until they are idle (the recorder).
     drains_on_stop = False
 
+    def get_logger(self) -> BoundedLogger:
+        """The node's logger, every line bounded (a line may quote a hostile peer's names)."""
+        return getattr(self, "_bounded_logger", None) or BoundedLogger(super().get_logger().name)
+
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
+        self._bounded_logger = BoundedLogger(super().get_logger().name)
         self._group = _LoopCallbackGroup()
         self.inputs: list[Input] = []
         self.publishers_out: list[CountingPublisher] = []
@@ -582,7 +590,7 @@ def run_nodes(factories: Sequence[NodeFactory], args: list[str] | None = None, *
     code, ending = 0, "error"
     try:
         for factory in factories:
-            node = factory(args)
+            node = _build_node(factory, args)
             if not isinstance(node, LoopNode):
                 raise TypeError(f"{type(node).__name__} is not a LoopNode: every sava node runs on the runtime")
             nodes.append(node)
@@ -620,6 +628,18 @@ def run_nodes(factories: Sequence[NodeFactory], args: list[str] | None = None, *
             report=lambda err: release_log.error(error_line(err)),
         )
     return code
+
+
+def _build_node(factory: NodeFactory, args: list[str] | None) -> Any:
+    """``factory(args)``; what rclpy itself refuses while building the node (an override of a parameter it
+    declares, ``-p use_sim_time:=5``; a name rcl rejects) is the user's command line: a ParameterError."""
+    try:
+        return factory(args)
+    except ParameterException as err:  # its text is "MESSAGE: NAME"
+        message, _, name = str(err).rpartition(": ")
+        raise ParameterError(shorten(name), shorten(message)) from err
+    except _rclpy.RCLError as err:
+        raise SavaError(f"rcl refused the node: {shorten(str(err))}; fix the --ros-args") from err
 
 
 def main_for(factory: NodeFactory) -> Callable[[list[str] | None], None]:

@@ -24,6 +24,7 @@ from sava_ros.contract import VALVE_ENTRIES, JointArrays, unpack_command
 from sava_ros.errors import CommandRejectedError, ParameterError
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
+from sava_ros.paths import shorten
 from sava_ros.plant.step import validate_command
 
 
@@ -114,7 +115,7 @@ class CommandGuard:
         if missing:
             return self._reject(
                 CommandRejectedError(
-                    f"valve command lacks {', '.join(missing)} (has {', '.join(msg.names) or 'no entries'})",
+                    f"valve command lacks {', '.join(missing)} (has {shorten(', '.join(msg.names)) or 'no entries'})",
                     reason="missing entry",
                 )
             )

@@ -60,8 +60,9 @@ def test_blocker_really_blocks() -> None:
 #: never one of its own rank or above. Top-level modules (``contract.py``, ...) are packages of their own.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "timebase"),
-    ("paths",),  # confining paths read from files; checking output paths (errors only)
-    ("models", "realtime"),  # parameters and layouts; loop statistics and hygiene (no sava_ros below)
+    # parameters and layouts; loop statistics and hygiene (no sava_ros below); paths read from files
+    # confined, output paths checked, quoted text bounded (errors only)
+    ("models", "realtime", "paths"),
     ("road", "plant", "bag"),  # road profiles; the one stepping function; the generic rosbag2 package
     ("contract",),  # topics, QoS and message layouts of the graph
     ("control", "estimation"),  # controllers; state estimation for rigs

@@ -14,8 +14,11 @@ Example counts are bounded so the module fits CI; each test prints how many inpu
 from __future__ import annotations
 
 import math
+import os
 import re
+import shutil
 import signal
+import tempfile
 import tracemalloc
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -29,6 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sava_ros.bag import info, open_bag
+from sava_ros.bag._mcap import read_summary
 from sava_ros.contract import VALVE_ENTRIES, JointArrays
 from sava_ros.errors import BagError, ConfigFileError, ParameterError, RoadError
 from sava_ros.models import sava as hyd
@@ -398,3 +402,288 @@ def yaml_property(tmp_path: Path, text: str, raw: bool, junk: bytes) -> None:
 
 def test_yaml_param_loader_gives_params_or_a_clear_error(tmp_path: Path) -> None:
     run("yaml", yaml_property, tmp_path)
+
+
+# ============================================================ issue 15, round two: classes 3, 6, 7 and 9
+# (paths from files, unreported corruption, output paths, hostile text; see test_hostile_input_b.py)
+
+PATH_EXAMPLES = 150
+CHUNK_FLIP_EXAMPLES = 150
+COUNT_EXAMPLES = 100
+OUTPUT_PATH_EXAMPLES = 120
+HOSTILE_TEXT_EXAMPLES = 150
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    """Every entry under ``root``: file bytes, symlink targets, directories as empty."""
+    out: dict[str, bytes] = {}
+    for p in sorted(root.rglob("*")):
+        out[str(p)] = os.readlink(p).encode() if p.is_symlink() else p.read_bytes() if p.is_file() else b"/"
+    return out
+
+
+@pytest.fixture(scope="module")
+def path_sandbox(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``bag/`` (a sound bag with symlinks out of it) beside ``outside/`` (a damaged MCAP file and a text
+    file that nothing may touch); each example works on a copy."""
+    from tests.bag.bagdata import samples, write_samples
+
+    root = tmp_path_factory.mktemp("paths")
+    bag = write_samples(root / "bag", samples(40), chunk_size=512)
+    (root / "outside").mkdir()
+    data = (bag / "bag_0.mcap").read_bytes()
+    (root / "outside" / "victim.mcap").write_bytes(data[: len(data) // 2])
+    (root / "outside" / "secret.txt").write_text("do not touch\n")
+    (bag / "link.mcap").symlink_to(root / "outside" / "victim.mcap")
+    (bag / "link").symlink_to(root / "outside")
+    return root
+
+
+path_entry = st.one_of(
+    st.sampled_from(
+        [
+            "../outside/victim.mcap",
+            "..",
+            ".",
+            "",
+            "/",
+            "//outside",
+            "~/x",
+            "\x00",
+            "link.mcap",
+            "link/victim.mcap",
+            "link/../bag_0.mcap",
+            "bag_0.mcap",
+            "./bag_0.mcap",
+            "sub/x.mcap",
+            "a/../../outside/victim.mcap",
+        ]
+    ),
+    st.lists(st.sampled_from(["..", ".", "sub", "link", "outside", "victim.mcap", "bag_0.mcap", ""]), max_size=5).map(
+        "/".join
+    ),
+    st.builds(lambda s: "/" + s, st.text(max_size=20)),
+    st.text(max_size=30),
+    st.one_of(st.integers(), st.none(), st.lists(st.text(max_size=3), max_size=2)),
+)
+
+
+@settings(max_examples=PATH_EXAMPLES, **SETTINGS)
+@given(entries=st.lists(path_entry, min_size=1, max_size=4), absolute=st.booleans())
+def confined_property(path_sandbox: Path, entries: list[Any], absolute: bool) -> None:
+    from sava_ros.bag import export_csv, repair
+    from sava_ros.bag.metadata import METADATA_FILE, ROOT_KEY
+
+    count("paths")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        shutil.copytree(path_sandbox, root, symlinks=True, dirs_exist_ok=True)
+        (root / "bag" / "link.mcap").unlink()
+        (root / "bag" / "link.mcap").symlink_to(root / "outside" / "victim.mcap")
+        (root / "bag" / "link").unlink()
+        (root / "bag" / "link").symlink_to(root / "outside")
+        if absolute:
+            entries = [*entries, str(root / "outside" / "victim.mcap")]
+        meta_file = root / "bag" / METADATA_FILE
+        doc = yaml.safe_load(meta_file.read_text())
+        doc[ROOT_KEY]["relative_file_paths"] = entries
+        meta_file.write_text(yaml.safe_dump(doc))
+        before = _tree(root / "outside")
+        for action in (
+            lambda: info(root / "bag"),
+            lambda: repair(root / "bag"),
+            lambda: export_csv(root / "bag", root / "csv"),
+        ):
+            try:
+                action()
+            except BagError as err:
+                assert str(err)
+        assert _tree(root / "outside") == before, entries
+
+
+def test_paths_read_from_a_bag_never_leave_it(path_sandbox: Path) -> None:
+    run("paths", confined_property, path_sandbox)
+
+
+@pytest.fixture(scope="module")
+def flip_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[tuple[int, int]], list[bytes]]:
+    """A closed zstd bag (metadata.yaml, summary, CRCs), the byte ranges of its chunks' compressed records,
+    and its messages' bytes."""
+    from tests.bag.bagdata import samples, write_samples
+
+    bag = write_samples(tmp_path_factory.mktemp("flip") / "f", samples(400), chunk_size=2048)
+    file = bag / "f_0.mcap"
+    data = file.read_bytes()
+    summary = read_summary(file)
+    assert summary is not None
+    ranges = []
+    for offset in summary.chunk_offsets:
+        length = int.from_bytes(data[offset + 1 : offset + 9], "little")
+        codec_len = int.from_bytes(data[offset + 37 : offset + 41], "little")
+        ranges.append((offset + 41 + codec_len + 8, offset + 9 + length))
+    return bag, ranges, [m.data for m in open_bag(bag).messages()]
+
+
+@settings(max_examples=CHUNK_FLIP_EXAMPLES, **SETTINGS)
+@given(chunk=st.floats(0.0, 1.0), where=st.floats(0.0, 1.0), bit=st.integers(0, 7))
+def chunk_flip_property(
+    flip_bag: tuple[Path, list[tuple[int, int]], list[bytes]], chunk: float, where: float, bit: int
+) -> None:
+    count("chunk flip")
+    bag, ranges, original = flip_bag
+    start, end = ranges[min(int(chunk * len(ranges)), len(ranges) - 1)]
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "f"
+        shutil.copytree(bag, copy)
+        data = bytearray((copy / "f_0.mcap").read_bytes())
+        data[min(start + int(where * (end - start)), end - 1)] ^= 1 << bit
+        (copy / "f_0.mcap").write_bytes(bytes(data))
+        result = info(copy)
+        read = [m.data for m in open_bag(copy).messages(strict=False)]
+        if read == original:  # a bit the decoder ignores (e.g. the zstd window size): nothing is wrong
+            return
+        assert any(p.file == "f_0.mcap" and p.kind == "corrupt" for p in result.problems), result.problems
+        assert result.message_count == len(read)  # the counts are what the file really holds
+
+
+def test_a_flipped_chunk_bit_is_reported_or_harmless(flip_bag: tuple[Path, list[tuple[int, int]], list[bytes]]) -> None:
+    run("chunk flip", chunk_flip_property, flip_bag)
+
+
+@settings(max_examples=COUNT_EXAMPLES, **SETTINGS)
+@given(deltas=st.lists(st.integers(-5, 5), min_size=5, max_size=5))
+def count_property(flip_bag: tuple[Path, list[tuple[int, int]], list[bytes]], deltas: list[int]) -> None:
+    from sava_ros.bag.metadata import METADATA_FILE, ROOT_KEY
+
+    count("counts")
+    bag = flip_bag[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "f"
+        shutil.copytree(bag, copy)
+        doc = yaml.safe_load((copy / METADATA_FILE).read_text())
+        meta = doc[ROOT_KEY]
+        meta["message_count"] = max(0, meta["message_count"] + deltas[0])
+        for topic, delta in zip(meta["topics_with_message_count"], deltas[1:], strict=False):
+            topic["message_count"] = max(0, topic["message_count"] + delta)
+        (copy / METADATA_FILE).write_text(yaml.safe_dump(doc))
+        result = info(copy)
+        changed = meta["message_count"] != 400 or any(
+            t["message_count"] != 100 for t in meta["topics_with_message_count"]
+        )
+        assert result.message_count == 400
+        assert any("contradict" in p.detail for p in result.problems) == changed, (deltas, result.problems)
+
+
+def test_metadata_counts_that_contradict_the_files_are_reported(
+    flip_bag: tuple[Path, list[tuple[int, int]], list[bytes]],
+) -> None:
+    run("counts", count_property, flip_bag)
+
+
+#: Commands that write, each failing before any work on a bad output: argv before the path, flag, suffix.
+OUTPUT_COMMANDS = {
+    "simulate": (["simulate", "--duration", "0.05"], "--out", ".csv"),
+    "tune": (["tune", "--model", "lumped", "--maxiter", "1", "--popsize", "2"], "--out", ".yaml"),
+    "sweep": (["sweep", "config/sweeps/sweep_example.yaml", "--no-progress"], "--out", ""),
+    "reproduce": (["reproduce", "--quick", "--no-progress"], "--out", ""),
+    "graph": (["graph", "--duration", "0.1"], "--bag", ""),
+    "bag export": (["bag", "export", "BAG"], "--csv", ""),
+    "analyze": (["analyze", "BAG"], "--out", ""),
+}
+component = st.text(
+    st.characters(blacklist_characters="/\x00", blacklist_categories=("Cs",)), min_size=1, max_size=8
+).filter(lambda c: c not in (".", ".."))
+
+
+@pytest.fixture(scope="module")
+def output_sandbox(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A sandbox with a file, a directory and a read-only directory (or /sys, which root cannot write
+    either), and a small bag to export or analyse."""
+    from tests.replay.bags import run as sim_run
+    from tests.replay.bags import write_run_bag
+
+    root = tmp_path_factory.mktemp("outputs")
+    bag = write_run_bag(root / "bag", sim_run(duration=0.1))
+    sandbox = root / "sandbox"
+    sandbox.mkdir()
+    (sandbox / "afile").write_text("keep\n")
+    (sandbox / "adir").mkdir()
+    return sandbox, bag
+
+
+def _read_only(sandbox: Path) -> Path:
+    ro = sandbox / "ro"
+    if not ro.exists():
+        ro.mkdir()
+        ro.chmod(0o555)
+    return ro if not os.access(ro, os.W_OK) else Path("/sys")
+
+
+@settings(max_examples=OUTPUT_PATH_EXAMPLES, **SETTINGS)
+@given(
+    command=st.sampled_from(sorted(OUTPUT_COMMANDS)),
+    base=st.sampled_from(["afile", "adir", "/dev/null", "ro"]),
+    extra=st.lists(component, max_size=2),
+)
+def output_path_property(
+    output_sandbox: tuple[Path, Path], capsys: pytest.CaptureFixture[str], command: str, base: str, extra: list[str]
+) -> None:
+    from sava_ros.cli.main import main
+
+    sandbox, bag = output_sandbox
+    argv, flag, suffix = OUTPUT_COMMANDS[command]
+    root = {"afile": sandbox / "afile", "adir": sandbox / "adir", "/dev/null": Path("/dev/null")}.get(
+        base
+    ) or _read_only(sandbox)
+    if base == "adir" and (extra or not suffix):
+        return  # a path inside a writable directory is a good output
+    if base == "afile" and suffix and not extra:
+        return  # overwriting a file is what a file output does
+    path = root.joinpath(*extra[:-1], extra[-1] + suffix) if extra else root
+    count("output paths")
+    before = _tree(sandbox)
+    capsys.readouterr()
+    code = main([a if a != "BAG" else str(bag) for a in argv] + [flag, str(path)])
+    err = capsys.readouterr().err
+    lines = [line for line in err.split("\n") if line.strip()]  # a name may hold \x1e, \x85...: not a line break
+    assert code == 2 and len(lines) == 1 and lines[0].startswith(f"sava {command.split()[0]}: error: "), (path, err)
+    assert "Traceback" not in err and _tree(sandbox) == before
+
+
+def test_a_bad_output_path_is_one_line_and_exit_2_for_every_command(
+    output_sandbox: tuple[Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    run("output paths", output_path_property, output_sandbox, capsys)
+
+
+hostile_text = st.one_of(
+    st.text(max_size=300),
+    st.builds(lambda c, n: c * n, st.text(min_size=1, max_size=3), st.integers(1_000, 400_000)),
+    st.sampled_from(["\n[ERROR] forged", "\r\x1b[2J", "\u202e" * 5000, "x" * 1_000_000]),
+)
+
+
+@settings(max_examples=HOSTILE_TEXT_EXAMPLES, **SETTINGS)
+@given(text=hostile_text)
+def hostile_text_property(capsys: pytest.CaptureFixture[str], text: str) -> None:
+    from sava_ros.cli.main import main
+    from sava_ros.paths import LINE_LIMIT
+
+    count("hostile text")
+    guard = CommandGuard(PARAMS, command_timeout=0.05)
+    guard.submit_command(JointArrays((text, "valve_seat"), np.ones(2), np.zeros(0), np.zeros(0), 0), 0.0)
+    assert len(guard.status(0.0).last_reason) < LINE_LIMIT
+    capsys.readouterr()
+    text = text.replace("\x00", "")  # a command line cannot hold NUL
+    for argv in (
+        ["simulate", f"--road={text}", "--duration", "0.01", "--out", "/dev/null/x.csv"],
+        ["simulate", f"--road={text}", "--duration", "0.01", "--no-progress"],
+        ["simulate", f"--params={text}", "--duration", "0.01"],
+    ):
+        assert main(argv) == 2
+    lines = capsys.readouterr().err.split("\n")
+    assert all(len(line) <= LINE_LIMIT + 60 for line in lines), max(map(len, lines))
+
+
+def test_hostile_names_are_bounded_wherever_they_are_printed(capsys: pytest.CaptureFixture[str]) -> None:
+    run("hostile text", hostile_text_property, capsys)

@@ -40,6 +40,17 @@ def shorten(text: str, limit: int = QUOTE_LIMIT) -> str:
     return f"{text[:limit]}... ({len(text) - limit} more characters)"
 
 
+#: Control and line-breaking characters, shown escaped: a name must not start a forged line of its own.
+_ESCAPES = {
+    c: f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}" for c in (*range(0x20), 0x7F, 0x85, 0x2028, 0x2029) if c != 0x09
+} | {0x0A: "\\n", 0x0D: "\\r"}
+
+
+def one_line(text: str, limit: int = LINE_LIMIT) -> str:
+    """``text`` as one bounded line: line breaks and control characters escaped, then shortened."""
+    return shorten(shorten(text, limit).translate(_ESCAPES), limit)
+
+
 def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
     """``repr(value)``, shortened (see :func:`shorten`): a name from traffic or a file, quoted."""
     return shorten(repr(value), limit)

@@ -54,7 +54,7 @@ from sava_ros.errors import BagError, SavaError
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, layout_for
 from sava_ros.models.params import PlantParams, from_dict
-from sava_ros.paths import LINE_LIMIT, shorten
+from sava_ros.paths import one_line
 from sava_ros.sim.loops import degraded_reason
 from sava_ros.sim.result import SimResult
 
@@ -545,7 +545,7 @@ def load_recorded_run(path: str | Path, params: PlantParams | None = None) -> Re
     if timing.missing_periods and len(stamps) > 1:
         stretch = longest_stretch(stamps, ns_from_s(timing.period_s))
         stream.warnings.append(_gap_warning(stamps, timing, stretch))
-    stream.warnings = [shorten(text, LINE_LIMIT) for text in stream.warnings]  # they may quote the file's names
+    stream.warnings = [one_line(text) for text in stream.warnings]  # they may quote the file's names
     for text in stream.warnings:
         warnings.warn(f"bag {path}: {text}", RecordedRunWarning, stacklevel=2)
     return RecordedRun(

@@ -14,7 +14,7 @@ from pathlib import Path
 from sava_ros.bag.metadata import METADATA_FILE, STORAGE_ID
 from sava_ros.bag.reader import BagProblem, TopicInfo, file_overview, open_bag, problems_error, scanned_topics
 from sava_ros.errors import BagError
-from sava_ros.paths import LINE_LIMIT, QUOTE_LIMIT, shorten
+from sava_ros.paths import QUOTE_LIMIT, one_line
 from sava_ros.timebase import NS_PER_S
 
 
@@ -159,8 +159,8 @@ def format_info(result: BagInfo) -> str:
         f"Messages:          {result.message_count}",
     ]
     topic_lines = [  # names and types are the file's: bounded like every quoted name
-        f"Topic: {shorten(t.name, QUOTE_LIMIT)} | Type: {shorten(t.type, QUOTE_LIMIT)} | Count: {t.message_count} | "
-        f"Serialization Format: {shorten(t.serialization_format, QUOTE_LIMIT)}"
+        f"Topic: {one_line(t.name, QUOTE_LIMIT)} | Type: {one_line(t.type, QUOTE_LIMIT)} | Count: {t.message_count} | "
+        f"Serialization Format: {one_line(t.serialization_format, QUOTE_LIMIT)}"
         for t in result.topics
     ]
     lines.append("Topic information: " + f"\n{pad}".join(topic_lines))
@@ -168,5 +168,5 @@ def format_info(result: BagInfo) -> str:
     lines.append("Service:           0")
     lines.append("Service information: ")
     if result.problems:
-        lines.append("Problems:          " + f"\n{pad}".join(shorten(str(p), LINE_LIMIT) for p in result.problems))
+        lines.append("Problems:          " + f"\n{pad}".join(one_line(str(p)) for p in result.problems))
     return "\n".join(lines) + "\n"

@@ -13,7 +13,7 @@ from pathlib import Path
 from sava_ros.bag import export_csv, format_info, info, repair
 from sava_ros.cli.analyze import load_run, params_option
 from sava_ros.control.registry import CONTROLLERS
-from sava_ros.paths import shorten
+from sava_ros.paths import one_line
 
 #: Exit code of verify-controller when a command differs (2 is a user error, as everywhere in the CLI).
 EXIT_MISMATCH = 1
@@ -62,7 +62,7 @@ def _play(args: argparse.Namespace) -> int:
     )
     report = play_bag(args.path, options, announce=lambda line: print(line, flush=True))
     for topic, why in report.skipped_topics.items():
-        print(f"sava bag play: not playing {shorten(topic)}: {shorten(why)}", file=sys.stderr)
+        print(f"sava bag play: not playing {one_line(topic)}: {one_line(why)}", file=sys.stderr)
     counts = ", ".join(f"{t}={n}" for t, n in sorted(report.published.items())) or "nothing"
     clock = f", /clock ticks={report.clock_ticks}" if options.clock_hz else ""
     ended = "stopped by Ctrl-C" if report.interrupted else f"{report.passes} pass(es)"

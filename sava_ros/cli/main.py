@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from sava_ros.errors import SavaError
-from sava_ros.paths import LINE_LIMIT, shorten
+from sava_ros.paths import one_line
 
 #: Subcommand modules, in the order ``sava --help`` lists them. Add a line to add a command group.
 SUBCOMMAND_MODULES: tuple[str, ...] = (
@@ -44,7 +44,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except SavaError as err:
-        print(f"sava {args.command}: error: {shorten(str(err), LINE_LIMIT)}", file=sys.stderr)
+        print(f"sava {args.command}: error: {one_line(str(err))}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into head & co.
         sys.stderr.close()

@@ -2,7 +2,8 @@
 
 A log line may quote what arrived (a joint name, a rejected command's reason, a topic name): traffic a
 hostile or broken peer controls. A 1 MB name logged once a second costs the loop, so every line is cut to
-:data:`MAX_LOG_CHARS` (with a count of what was cut) in one place instead of at each call.
+:data:`MAX_LOG_CHARS` (with a count of what was cut), and line breaks in it are escaped, in one place
+instead of at each call.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Any
 from rclpy.impl import rcutils_logger
 from rclpy.impl.rcutils_logger import RcutilsLogger
 
-from sava_ros.paths import LINE_LIMIT, shorten
+from sava_ros.paths import LINE_LIMIT, one_line
 
 #: Longest log line a node emits [characters].
 MAX_LOG_CHARS = LINE_LIMIT
@@ -24,7 +25,8 @@ rcutils_logger._internal_callers.append(os.path.realpath(__file__))
 
 
 class BoundedLogger(RcutilsLogger):
-    """An rcutils logger whose messages are shortened to :data:`MAX_LOG_CHARS`."""
+    """An rcutils logger whose messages are one line (breaks escaped: a name cannot forge a log line) of
+    at most :data:`MAX_LOG_CHARS`."""
 
     def log(self, message: Any, severity: Any, **kwargs: Any) -> bool:
-        return bool(super().log(shorten(str(message), MAX_LOG_CHARS), severity, **kwargs))
+        return bool(super().log(one_line(str(message), MAX_LOG_CHARS), severity, **kwargs))

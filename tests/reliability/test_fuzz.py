@@ -541,13 +541,17 @@ def chunk_flip_property(
         result = info(copy)
         read = [m.data for m in open_bag(copy).messages(strict=False)]
         if read == original:  # a bit the decoder ignores (e.g. the zstd window size): nothing is wrong
+            count("chunk flip harmless")
             return
         assert any(p.file == "f_0.mcap" and p.kind == "corrupt" for p in result.problems), result.problems
         assert result.message_count == len(read)  # the counts are what the file really holds
 
 
 def test_a_flipped_chunk_bit_is_reported_or_harmless(flip_bag: tuple[Path, list[tuple[int, int]], list[bytes]]) -> None:
+    tried["chunk flip harmless"] = 0
     run("chunk flip", chunk_flip_property, flip_bag)
+    harmless = tried["chunk flip harmless"]
+    print(f"chunk flip: {tried['chunk flip'] - harmless} reported as corrupt, {harmless} changed no message")
 
 
 @settings(max_examples=COUNT_EXAMPLES, **SETTINGS)

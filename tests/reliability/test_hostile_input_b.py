@@ -366,7 +366,7 @@ def test_the_plant_logs_a_hostile_command_in_a_bounded_line(
 
     node = PlantNode([])
     try:
-        hostile = JointState(name=[HUGE_NAME, "valve_seat\n[FAKE] injected"], position=[1e-5, 1e-5])
+        hostile = JointState(name=["valve_seat\n[FAKE] injected", HUGE_NAME], position=[1e-5, 1e-5])
         node._offer_command(serialize_message(hostile), 0.0)
         node.get_logger().warn(f"a topic named {HUGE_NAME}")  # every line of a node, whatever it quotes
     finally:
@@ -375,6 +375,7 @@ def test_the_plant_logs_a_hostile_command_in_a_bounded_line(
     lines = [line for line in err.splitlines() if "valve command" in line or "a topic named" in line]
     assert len(lines) == 2, err[:2000]
     assert all(len(line) < LINE_LIMIT + 200 for line in err.splitlines())
+    assert "valve_seat\\n[FAKE] injected" in err and not any(line.startswith("[FAKE]") for line in err.splitlines())
 
 
 def test_cli_lines_quoting_a_bag_s_names_are_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -89,11 +89,18 @@ def _probe_writable(directory: Path, flag: str) -> None:
     os.unlink(name)
 
 
+def _refuse_non_directory(path: Path, flag: str) -> None:
+    """A file or a device where a directory goes is one line."""
+    if path.is_file():
+        raise OutputPathError(f"{flag} {path} is a file, not a directory; pass a directory path")
+    if path.exists() and not path.is_dir():
+        raise OutputPathError(f"{flag} {path} is not a directory; pass a directory path")
+
+
 def output_dir(path: Path, *, flag: str = "--out") -> Path:
     """Create the output directory ``path`` (with parents) and check that it is writable."""
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise OutputPathError(f"{flag} {path} is not a directory; pass a directory path")
+    _refuse_non_directory(path, flag)
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -117,7 +124,6 @@ def output_file(path: Path, *, flag: str = "--out") -> Path:
 def new_output_dir(path: Path, *, flag: str) -> Path:
     """Check that the directory ``path`` can be created (it must not exist yet: a writer creates it)."""
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise OutputPathError(f"{flag} {path} is not a directory; pass a directory path")
+    _refuse_non_directory(path, flag)
     output_dir(path.parent if str(path.parent) else Path("."), flag=f"{flag} {path}: its parent")
     return path

@@ -30,6 +30,7 @@ from sava_ros.control.registry import CONTROLLERS, make_controller
 from sava_ros.errors import SavaError, StudyError
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams, SavaParams, from_dict, to_dict
+from sava_ros.paths import UnsafePathError, confined
 from sava_ros.road import make_road
 
 #: Axes that choose the run rather than a plant parameter.
@@ -361,9 +362,28 @@ def load_spec(path: str | Path) -> SweepSpec:
     except yaml.YAMLError as err:
         raise StudyError(f"{p} is not valid YAML: {err}") from err
     try:
-        return parse_spec(data)
-    except StudyError as err:
+        return parse_spec(_confine_roads(data, p.parent))
+    except (StudyError, UnsafePathError) as err:
         raise StudyError(f"{p}: {err}") from err
+
+
+def _confine_roads(data: Any, spec_dir: Path) -> Any:
+    """A ``csv:PATH`` road in a spec file names a file beside it: PATH is taken relative to the spec's
+    directory and must stay inside it (a spec from elsewhere must not read, and quote, any file)."""
+    if not isinstance(data, dict):
+        return data
+
+    def confine(road: Any) -> Any:
+        if isinstance(road, str) and road.startswith("csv:"):
+            return "csv:" + str(confined(spec_dir, road[4:], what="road csv:").resolve())
+        return road
+
+    out = dict(data)
+    if isinstance(base := out.get("base"), dict) and "road" in base:
+        out["base"] = {**base, "road": confine(base["road"])}
+    if isinstance(axes := out.get("axes"), dict) and isinstance(axes.get("road"), list):
+        out["axes"] = {**axes, "road": [confine(r) for r in axes["road"]]}
+    return out
 
 
 def check_points(points: Sequence[RunPoint]) -> None:

@@ -31,9 +31,11 @@ from sava_ros.bag._mcap import read_summary
 from sava_ros.bag.metadata import METADATA_FILE, ROOT_KEY
 from sava_ros.cli.main import main
 from sava_ros.contract import RUN_INFO_KEY, JointArrays
+from sava_ros.errors import StudyError
 from sava_ros.models.params import PlantParams
 from sava_ros.paths import LINE_LIMIT
 from sava_ros.safety import CommandGuard
+from sava_ros.studies.spec import load_spec
 from tests.bag.bagdata import samples, write_samples
 from tests.replay.bags import run, write_run_bag
 
@@ -108,6 +110,29 @@ def test_metadata_paths_outside_the_bag_are_never_read_or_rewritten(
     listed = yaml.safe_load((bag / METADATA_FILE).read_text())[ROOT_KEY]["relative_file_paths"]
     assert listed == ["bag_0.mcap"]  # the rebuilt metadata lists the bag's own file only
     assert "Traceback" not in capsys.readouterr().err
+
+
+SPEC = """base: {{road: "{road}", duration: 0.5}}
+design: grid
+axes: {{sava.A_vmin_ratio: [0.25, 0.3]}}
+"""
+
+
+@pytest.mark.parametrize("where", ["absolute", "dotdot"])
+def test_a_road_csv_named_in_a_spec_file_stays_beside_it(tmp_path: Path, where: str) -> None:
+    secret = tmp_path / "secret.csv"
+    secret.write_text("TOPSECRET password line\n")
+    specs = tmp_path / "specs"
+    specs.mkdir()
+    road = f"csv:{secret}" if where == "absolute" else "csv:../secret.csv"
+    (specs / "bad.yaml").write_text(SPEC.format(road=road))
+    with pytest.raises(StudyError) as err:
+        load_spec(specs / "bad.yaml")
+    assert "outside" in str(err.value) and "TOPSECRET" not in str(err.value)
+    (specs / "road.csv").write_text("distance_m,height_m\n0,0\n10,0.01\n100,0\n")
+    (specs / "good.yaml").write_text(SPEC.format(road="csv:road.csv"))
+    spec = load_spec(specs / "good.yaml")  # relative to the spec's directory, wherever the command runs
+    assert spec.base.road == f"csv:{(specs / 'road.csv').resolve()}"
 
 
 # ------------------------------------------------------------------ 6: corruption that is not reported

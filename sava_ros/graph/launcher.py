@@ -33,6 +33,7 @@ import yaml
 
 from sava_ros.contract import STACK_DUMP_SIGNAL
 from sava_ros.errors import GraphError
+from sava_ros.paths import LINE_LIMIT, shorten
 
 #: How often wait() looks at the children [s]: short enough that an early death is reported at once.
 POLL_INTERVAL_S = 0.05
@@ -101,7 +102,7 @@ class _Child:
     def _read(self, sink: Callable[[str], None]) -> None:
         assert self.proc.stdout is not None
         for raw in self.proc.stdout:
-            line = raw.rstrip("\n")
+            line = shorten(raw.rstrip("\n"), LINE_LIMIT)  # a node's line may quote a hostile peer's names
             self.lines.append(line)
             sink(f"[{self.spec.name}] {line}")
 

@@ -68,7 +68,7 @@ from sava_ros.models.params import PlantParams
 from sava_ros.nodes.bounded_log import BoundedLogger
 from sava_ros.nodes.messages import qos_profile
 from sava_ros.nodes.params import declare_dataclass_parameters, error_line, read_dataclass_parameters
-from sava_ros.paths import shorten
+from sava_ros.paths import LINE_LIMIT, output_file, shorten
 from sava_ros.realtime.clock import Schedule, monotonic_ns, sleep_until_ns
 from sava_ros.realtime.hygiene import HygieneReport, apply_hygiene, collect_garbage
 from sava_ros.runconfig import NodeRunConfig, unknown_parameter
@@ -235,6 +235,8 @@ class LoopNode(Node):
         params = read_dataclass_parameters(self, PlantParams) if plant else PlantParams()
         cfg = read_dataclass_parameters(self, run_cls)
         self.summary_path, self.rt_options = cfg.summary_path, cfg.rt.options()
+        if self.summary_path:  # checked before the run: a bad path must not cost it
+            output_file(Path(self.summary_path), flag="summary_path")
         return params, cfg
 
     def add_input(
@@ -637,9 +639,9 @@ def _build_node(factory: NodeFactory, args: list[str] | None) -> Any:
         return factory(args)
     except ParameterException as err:  # its text is "MESSAGE: NAME"
         message, _, name = str(err).rpartition(": ")
-        raise ParameterError(shorten(name), shorten(message)) from err
+        raise ParameterError(shorten(name), shorten(message, LINE_LIMIT)) from err
     except _rclpy.RCLError as err:
-        raise SavaError(f"rcl refused the node: {shorten(str(err))}; fix the --ros-args") from err
+        raise SavaError(f"rcl refused the node: {shorten(str(err), LINE_LIMIT)}; fix the --ros-args") from err
 
 
 def main_for(factory: NodeFactory) -> Callable[[list[str] | None], None]:

@@ -323,6 +323,7 @@ def test_every_writing_command_refuses_a_bad_output_path_in_one_line(
         ("sava-recorder", ["-p", "use_sim_time:=5", "-p", "path:=bags/never"]),
         ("sava-plant", ["-p", "use_sim_time:=[1, 2]"]),
         ("sava-recorder", ["-p", "path:=/dev/null"]),
+        ("sava-road", ["-p", "summary_path:=/dev/null/road.json"]),  # refused before the run, not after
     ],
 )
 def test_node_refuses_malformed_ros_args_in_one_line(ros_domain: object, node: str, ros_args: list[str]) -> None:
@@ -332,6 +333,7 @@ def test_node_refuses_malformed_ros_args_in_one_line(ros_domain: object, node: s
     assert "Traceback" not in proc.stderr
     errors = [line for line in proc.stderr.splitlines() if "[ERROR]" in line]
     assert len(errors) == 1, proc.stderr
+    assert "[INFO]" not in proc.stderr  # no node started its run
 
 
 @pytest.mark.ros

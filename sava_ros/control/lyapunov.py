@@ -108,10 +108,17 @@ class LyapunovGains:
             raise ConfigFileError(f"gain file {p} not found; run 'sava tune' or pass an existing file") from err
         except yaml.YAMLError as err:
             raise ConfigFileError(f"gain file {p} is not valid YAML: {err}") from err
+        except (OSError, UnicodeDecodeError) as err:  # a directory, a device, binary junk
+            raise ConfigFileError(f"cannot read gain file {p}: {getattr(err, 'strerror', None) or err}") from err
         if not isinstance(data, dict) or not isinstance(data.get("weights"), dict):
             raise ConfigFileError(f"gain file {p} has no 'weights' mapping")
-        weights = {str(k): tuple(float(x) for x in v) for k, v in data["weights"].items()}
-        return cls(weights=weights, provenance=dict(data.get("provenance") or {}))
+        try:
+            weights = {str(k): tuple(float(x) for x in v) for k, v in data["weights"].items()}
+            return cls(weights=weights, provenance=dict(data.get("provenance") or {}))
+        except (TypeError, ValueError) as err:
+            raise ConfigFileError(
+                f"gain file {p}: 'weights' must map a model to a list of numbers, and 'provenance' be a mapping ({err})"
+            ) from err
 
     @classmethod
     def untuned(cls) -> LyapunovGains:

@@ -359,6 +359,8 @@ def load_spec(path: str | Path) -> SweepSpec:
         data = yaml.safe_load(p.read_text(encoding="utf-8"))
     except OSError as err:
         raise StudyError(f"cannot read the sweep spec {p}: {err.strerror or err}") from err
+    except UnicodeDecodeError as err:
+        raise StudyError(f"the sweep spec {p} is not UTF-8 text ({err.reason} at byte {err.start})") from err
     except yaml.YAMLError as err:
         raise StudyError(f"{p} is not valid YAML: {err}") from err
     try:

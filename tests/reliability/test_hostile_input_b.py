@@ -316,6 +316,52 @@ def test_every_writing_command_refuses_a_bad_output_path_in_one_line(
     assert not Path("/sys/x").exists() and not Path("/sys/x.csv").exists()
 
 
+#: Every option that reads a file the user names: (argv with FILE where the bad input goes).
+READERS = {
+    "simulate --params": ["simulate", "--duration", "0.01", "--params", "FILE", "--out", "OUT.csv"],
+    "simulate --road csv:": ["simulate", "--duration", "0.01", "--road", "csv:FILE", "--out", "OUT.csv"],
+    "sweep SPEC": ["sweep", "FILE", "--out", "OUT"],
+    "analyze BAG": ["analyze", "FILE", "--out", "OUT"],
+    "analyze --params": ["analyze", "BAG", "--params", "FILE", "--out", "OUT"],
+    "bag info": ["bag", "info", "FILE"],
+    "bag export": ["bag", "export", "FILE", "--csv", "OUT"],
+    "bag repair": ["bag", "repair", "FILE"],
+    "verify-controller BAG": ["bag", "verify-controller", "FILE"],
+    "verify-controller --gains": ["bag", "verify-controller", "BAG", "--gains", "FILE"],
+    "verify-controller --params": ["bag", "verify-controller", "BAG", "--params", "FILE"],
+}
+BAD_INPUTS = ("directory", "devnull", "binary", "missing", "under-a-file")
+
+
+@pytest.mark.parametrize("kind", BAD_INPUTS)
+@pytest.mark.parametrize("option", list(READERS))
+def test_every_input_option_answers_a_bad_file_without_a_traceback(
+    option: str, kind: str, tmp_path: Path, small_bag: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "afile").write_text("keep\n")
+    (tmp_path / "binary").write_bytes(bytes(range(256)) * 4)
+    bad = {
+        "directory": tmp_path,
+        "devnull": Path("/dev/null"),
+        "binary": tmp_path / "binary",
+        "missing": tmp_path / "missing.yaml",
+        "under-a-file": tmp_path / "afile" / "x",
+    }[kind]
+    out = tmp_path / "out"
+    argv = [
+        str(bad) if a == "FILE" else f"csv:{bad}" if a == "csv:FILE" else str(small_bag) if a == "BAG" else a
+        for a in READERS[option]
+    ]
+    argv = [str(out) + a[3:] if a.startswith("OUT") else a for a in argv]
+    capsys.readouterr()
+    code = main(argv)
+    err = capsys.readouterr().err
+    lines = [line for line in err.split("\n") if line.strip() and "warning:" not in line]
+    assert "Traceback" not in err and code in (0, 2), err
+    if code == 2:
+        assert len(lines) == 1 and lines[0].startswith("sava "), err
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize(
     ("node", "ros_args"),

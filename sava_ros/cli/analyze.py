@@ -38,7 +38,7 @@ def load_run(path: Path, params_file: Path | None, command: str) -> RecordedRun:
         warnings.simplefilter("ignore", RecordedRunWarning)  # printed below in the CLI's format instead
         run = load_recorded_run(path, params)
     for text in run.warnings:
-        print(f"sava {command}: warning: {path}: {text}", file=sys.stderr)
+        print(f"sava {command}: warning: {path}: {text}", file=sys.stderr)  # texts are bounded by the loader
     return run
 
 
@@ -80,7 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from sava_ros.analysis.replay import analyze
-    from sava_ros.analysis.replay_report import write_outputs
+    from sava_ros.analysis.replay_report import degraded_lines, write_outputs
     from sava_ros.analysis.report import prepare_out
 
     start = time.perf_counter()
@@ -88,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
     cases = None if args.cases is None else [parse_case(c) for c in args.cases]
     runs = [load_run(path, args.params, "analyze") for path in args.paths]
     result = analyze(runs, cases=cases, road=None if args.road is None else Road(args.road), controller=args.controller)
+    for line in degraded_lines(result):
+        print(f"sava analyze: {line}", file=sys.stderr)
     paths = write_outputs(result, out)
     tables = len(result.reproduction.tables) if result.reproduction is not None else 0
     for model, road, present in result.incomplete:

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 from sava_ros.cli.analyze import load_run, params_option
 from sava_ros.control.registry import CONTROLLERS
+from sava_ros.paths import one_line
 from sava_ros.progress import echo, progress_bar
 
 if TYPE_CHECKING:
@@ -83,7 +84,7 @@ def _play(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     for topic, why in report.skipped_topics.items():
-        print(f"sava bag play: not playing {topic}: {why}", file=sys.stderr)
+        print(f"sava bag play: not playing {one_line(topic)}: {one_line(why)}", file=sys.stderr)
     counts = ", ".join(f"{t}={n}" for t, n in sorted(report.published.items())) or "nothing"
     clock = f", /clock ticks={report.clock_ticks}" if options.clock_hz else ""
     ended = "stopped by Ctrl-C" if report.interrupted else f"{report.passes} pass(es)"

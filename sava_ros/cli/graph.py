@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.errors import SavaError
+from sava_ros.paths import new_output_dir
 from sava_ros.progress import WallClockStatus, echo
 from sava_ros.timebase import Mode
 
@@ -98,8 +99,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--allow-degraded",
         action="store_true",
-        help=f"exit 0 even when control did not happen (fewer than {100 * CONTROLLED_FRACTION:g} %% of "
-        "the steps under an accepted command, or steps on a stale road); default: exit 3",
+        help="exit 0 even when control did not happen (too few steps under an accepted command: "
+        "sava_ros.sim.loops.CONTROLLED_FRACTION; or steps on a stale road); default: exit 3",
     )
     p.set_defaults(func=run)
 
@@ -245,10 +246,7 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = config_from_args(args)
     if args.bag is not None:
-        try:
-            args.bag.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise SavaError(f"cannot create the bag's directory {args.bag.parent}: {err.strerror}") from err
+        new_output_dir(args.bag, flag="--bag")
     if cfg.foxglove is not None:
         from sava_ros.graph.runner import check_port_free
 
@@ -336,22 +334,17 @@ class Monitor:
 
 #: How long the monitor gets to end after the run [s].
 MONITOR_STOP_S = 10.0
-#: A run in which fewer than this share of the steps had an accepted command did not test the controller.
-CONTROLLED_FRACTION = 0.9
 #: Exit code of a run that completed but whose control did not happen (``--allow-degraded`` turns it to 0).
 EXIT_DEGRADED = 3
 
 
 def degraded(run: GraphRun) -> str:
     """Why the run's control did not happen (empty when it did)."""
+    from sava_ros.sim.loops import degraded_reason
+
     s = run.plant
     if s is None:  # a --rig run: the valve driver's guard has the figures
         return ""
-    if s.steps and s.commands_accepted < CONTROLLED_FRACTION * s.steps:
-        return (
-            f"only {s.commands_accepted} of {s.steps} steps had an accepted valve command "
-            f"({s.watchdog_timeouts} watchdog timeouts)"
-        )
-    if s.road_stale_steps:
-        return f"{s.road_stale_steps} steps ran on a stale road sample"
-    return ""
+    return degraded_reason(
+        s.steps, s.commands_accepted, s.road_stale_steps, why_unaccepted=f" ({s.watchdog_timeouts} watchdog timeouts)"
+    )

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from sava_ros.cli.sweep import add_engine_arguments
+from sava_ros.paths import output_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    output_dir(args.out)
     from sava_ros.analysis.experiments import ExperimentConfig
     from sava_ros.analysis.pipeline import reproduce
     from sava_ros.studies.engine import open_engine

@@ -14,6 +14,7 @@ from sava_ros.control.case import Case
 from sava_ros.control.registry import CONTROLLERS
 from sava_ros.errors import SavaError
 from sava_ros.models.layout import ModelKind
+from sava_ros.paths import output_file
 from sava_ros.road.registry import road_specs
 
 if TYPE_CHECKING:
@@ -88,6 +89,10 @@ def run(args: argparse.Namespace) -> int:
     from sava_ros.road import make_road
     from sava_ros.sim.simulate import simulate
 
+    out: Path = args.out
+    if out.suffix not in (".csv", ".npz"):
+        raise SavaError(f"--out must end in .csv or .npz, got {out.name!r}")
+    output_file(out)  # before the run: a bad --out must not cost it
     params = params_from_args(args)
     road = make_road(args.road, speed_kmh=args.speed_kmh, duration=args.duration, seed=args.seed)
     controller = make_controller(args.controller, params, args.case)
@@ -105,11 +110,6 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress and args.duration >= 20.0,
             meta=meta,
         )
-    out: Path = args.out
-    if out.suffix not in (".csv", ".npz"):
-        raise SavaError(f"--out must end in .csv or .npz, got {out.name!r}")
-    if not out.parent.exists():
-        raise SavaError(f"output directory {out.parent} does not exist; create it first")
     result.to_npz(out) if out.suffix == ".npz" else result.to_csv(out)
     a = result.seat_acceleration
     u1, u2 = result.stroke_usage()

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from sava_ros.paths import output_dir
+
 
 def add_engine_arguments(p: argparse.ArgumentParser) -> None:
     """--workers / --scheduler, shared by every command that runs on the study engine."""
@@ -35,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from sava_ros.studies.sweep import run_sweep
 
     spec = load_spec(args.spec)  # every point is checked before a cluster starts
+    output_dir(args.out)
     try:
         with open_engine(workers=args.workers, scheduler=args.scheduler) as engine:
             outcome = run_sweep(spec, args.out, engine, resume=args.resume, progress=not args.no_progress)

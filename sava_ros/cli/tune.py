@@ -15,6 +15,7 @@ from pathlib import Path
 
 from sava_ros.cli.sweep import add_engine_arguments
 from sava_ros.errors import SavaError
+from sava_ros.paths import output_file
 from sava_ros.progress import Bar, progress_bar
 from sava_ros.studies.settings import TuneSettings
 
@@ -72,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         raise SavaError(f"--out {out} is a directory; give a file name, e.g. {out / DEFAULT_OUT}")
     if out.exists() and not args.force:
         raise SavaError(f"{out} exists; pass --force to replace it, or choose another --out")
+    output_file(out)  # writable: before the tuning, a read-only --out must not cost a whole run
     models = ("lumped", "iso") if args.model == "both" else (args.model,)
     settings = TuneSettings(seed=args.seed, maxiter=args.maxiter, popsize=args.popsize)
     bars: dict[str, Bar] = {}  # one per model: its generations out of --maxiter

@@ -122,8 +122,15 @@ def output_file(path: Path, *, flag: str = "--out") -> Path:
 
 
 def new_output_dir(path: Path, *, flag: str) -> Path:
-    """Check that the directory ``path`` can be created (it must not exist yet: a writer creates it)."""
+    """Check that the directory ``path`` can be created (a writer creates it; an empty one may exist)."""
     path = Path(path)
     _refuse_non_directory(path, flag)
+    if path.is_dir():
+        try:
+            used = any(path.iterdir())
+        except OSError as err:
+            raise OutputPathError(f"{flag} {path}: cannot read the directory: {err.strerror or err}") from err
+        if used:
+            raise OutputPathError(f"{flag} {path} exists and is not empty; choose a new name")
     output_dir(path.parent if str(path.parent) else Path("."), flag=f"{flag} {path}: its parent")
     return path

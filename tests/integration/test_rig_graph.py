@@ -17,7 +17,7 @@ import pytest
 
 from sava_ros.analysis.metrics import time_metric
 from sava_ros.cli.main import main as sava
-from sava_ros.cli.simulate import DroppedChannels
+from sava_ros.cli.simulate import dropped_channels
 from sava_ros.contract import CHANNELS, NS_PER_S, VALVE_ENTRIES, JointArrays
 from sava_ros.control.registry import make_controller
 from sava_ros.estimation.kalman import KalmanEstimator
@@ -110,7 +110,7 @@ def offline(case: str) -> EstimatedRun:
         make_controller("lyapunov", params, case),
         duration=DURATION_S,
         estimator=KalmanEstimator(params),
-        sensors=DroppedChannels(params, (), seed=0),
+        sensors=dropped_channels(params, (), seed=0),
     )
 
 

@@ -15,7 +15,7 @@ from enum import Enum
 from sava_ros.contract import CHANNELS, STATE, STATE_ESTIMATE, Mode
 from sava_ros.errors import ParameterError
 from sava_ros.estimation.kalman import EstimatorParams
-from sava_ros.models.params import Validated, param_field
+from sava_ros.models.params import Validated, param_field, range_text
 
 #: The contract topics with the full-state layout a controller can take its state from.
 STATE_TOPICS: tuple[str, ...] = (STATE.name, STATE_ESTIMATE.name)
@@ -364,27 +364,29 @@ class ParameterRow:
     doc: str
 
 
-def parameter_rows(cls: type, prefix: str = "") -> list[ParameterRow]:
-    """Every (nested, dotted) parameter a node declares from the dataclass ``cls``, with its default."""
+def parameter_rows(cls: type, prefix: str = "", defaults: object = None) -> list[ParameterRow]:
+    """Every (nested, dotted) parameter a node declares from the dataclass ``cls``, with its default: the
+    value ``defaults`` (an instance of ``cls``) holds, else the field's default. A nested section shows the
+    values of the instance its parent holds (``sava_suspension`` the suspension SAVA's, not a bare
+    ``SavaParams()``), as the nodes declare them."""
     out: list[ParameterRow] = []
     for f in dataclasses.fields(cls):
-        if f.default is not dataclasses.MISSING:
+        if defaults is not None:
+            value = getattr(defaults, f.name)
+        elif f.default is not dataclasses.MISSING:
             value = f.default
         elif f.default_factory is not dataclasses.MISSING:
             value = f.default_factory()
         else:
             value = None
         if dataclasses.is_dataclass(value):
-            out += parameter_rows(type(value), f"{prefix}{f.name}.")
+            out += parameter_rows(type(value), f"{prefix}{f.name}.", value)
             continue
         m = f.metadata
-        rng = ", ".join(
-            f"{word} {m[key]:g}"
-            for key, word in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
-            if m.get(key) is not None
-        )
         shown = value.value if isinstance(value, Enum) else value
-        out.append(ParameterRow(f"{prefix}{f.name}", shown, str(m.get("unit", "")), rng, str(m.get("doc", ""))))
+        out.append(
+            ParameterRow(f"{prefix}{f.name}", shown, str(m.get("unit", "")), range_text(m), str(m.get("doc", "")))
+        )
     return out
 
 

@@ -59,7 +59,7 @@ def test_blocker_really_blocks() -> None:
 #: Which package may import which: a module may import its own package and any package of a lower rank,
 #: never one of its own rank or above. Top-level modules (``contract.py``, ...) are packages of their own.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "timebase"),
+    ("errors", "timebase", "files"),  # files: the bounded reader and YAML loader of every user file
     ("models", "realtime"),  # parameters and layouts; loop statistics and hygiene (no sava_ros below)
     ("road", "plant", "bag"),  # road profiles; the one stepping function; the generic rosbag2 package
     ("contract",),  # topics, QoS and message layouts of the graph

@@ -18,6 +18,7 @@ import yaml
 
 from sava_ros.bag.errors import BagCorruptError, BagNotFoundError
 from sava_ros.bag.qos import QosSpec
+from sava_ros.files import YamlRefusedError, load_yaml, read_text
 
 METADATA_FILE = "metadata.yaml"
 ROOT_KEY = "rosbag2_bagfile_information"
@@ -72,8 +73,8 @@ def qos_profiles(text: str) -> list[dict[str, Any]]:
     if not text:
         return []
     try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError:
+        value = load_yaml(text)
+    except YamlRefusedError:
         return []
     return value if isinstance(value, list) else []
 
@@ -170,12 +171,12 @@ def write_metadata_file(bag_dir: Path, metadata: Mapping[str, Any]) -> Path:
 def read_metadata_file(bag_dir: Path) -> dict[str, Any]:
     """Read and check ``metadata.yaml``: every key rosbag2 needs, storage ``mcap``, a known version."""
     path = bag_dir / METADATA_FILE
+    if not path.exists():
+        raise BagNotFoundError(f"{path} does not exist; run `sava bag repair {bag_dir}` to rebuild it")
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        raise BagNotFoundError(f"{path} does not exist; run `sava bag repair {bag_dir}` to rebuild it") from err
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
-        raise BagCorruptError(f"{path} is not readable YAML ({err}); run `sava bag repair {bag_dir}`") from err
+        doc = load_yaml(read_text(path, what="bag metadata", error=BagCorruptError))
+    except YamlRefusedError as err:
+        raise BagCorruptError(f"{path} {err}; run `sava bag repair {bag_dir}`") from err
     meta = doc.get(ROOT_KEY) if isinstance(doc, dict) else None
     if not isinstance(meta, dict):
         raise BagCorruptError(f"{path} has no '{ROOT_KEY}' mapping; run `sava bag repair {bag_dir}`")

@@ -48,7 +48,10 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def params_from_args(args: argparse.Namespace) -> PlantParams:
-    base = load_params(args.params) if args.params else PlantParams()
+    """The plant parameters of a run: the --params file merged onto the defaults of --model."""
+    base = PlantParams.default(args.model)
+    if args.params:
+        base = load_params(args.params, base=base)
     return base.replace(model=ModelKind(args.model))
 
 

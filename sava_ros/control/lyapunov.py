@@ -29,6 +29,7 @@ import yaml
 from sava_ros.control import laws as L
 from sava_ros.control.base import Case, LawController
 from sava_ros.errors import ConfigFileError, ControlError
+from sava_ros.files import read_yaml
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import StateLayout, layout_for
 from sava_ros.models.linear import linear_model
@@ -102,12 +103,9 @@ class LyapunovGains:
     @classmethod
     def load(cls, path: str | Path = DEFAULT_GAINS_FILE) -> LyapunovGains:
         p = Path(path)
-        try:
-            data = yaml.safe_load(p.read_text())
-        except FileNotFoundError as err:
-            raise ConfigFileError(f"gain file {p} not found; run 'sava tune' or pass an existing file") from err
-        except yaml.YAMLError as err:
-            raise ConfigFileError(f"gain file {p} is not valid YAML: {err}") from err
+        if not p.exists():
+            raise ConfigFileError(f"gain file {p} not found; run 'sava tune' or pass an existing file")
+        data = read_yaml(p, what="gain file", error=ConfigFileError)
         if not isinstance(data, dict) or not isinstance(data.get("weights"), dict):
             raise ConfigFileError(f"gain file {p} has no 'weights' mapping")
         weights = {str(k): tuple(float(x) for x in v) for k, v in data["weights"].items()}

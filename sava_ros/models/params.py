@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 import yaml
 
 from sava_ros.errors import ConfigFileError, ParameterError
+from sava_ros.files import read_yaml, shorten
 from sava_ros.models.layout import ModelKind
 
 
@@ -51,18 +52,23 @@ def param_field(
 _RANGE_CHECKS = (
     ("gt", lambda v, b: v > b, ">"),
     ("ge", lambda v, b: v >= b, ">="),
-    ("lt", lambda v, b: v < b, "<"),
     ("le", lambda v, b: v <= b, "<="),
+    ("lt", lambda v, b: v < b, "<"),
 )
+
+
+def range_text(meta: Any) -> str:
+    """The admissible range of a field as a user reads it: ``> 0, <= 300`` (empty when unbounded)."""
+    return ", ".join(f"{word} {meta[key]:g}" for key, _, word in _RANGE_CHECKS if meta.get(key) is not None)
 
 
 def _check_range(name: str, value: float, meta: Any) -> None:
     if not math.isfinite(value):
-        raise ParameterError(name, f"must be a finite number [{meta['unit']}], got {value!r}")
+        raise ParameterError(name, f"must be a finite number [{meta['unit']}], got {shorten(value)}")
     for key, ok, word in _RANGE_CHECKS:
         bound = meta.get(key)
         if bound is not None and not ok(value, bound):
-            raise ParameterError(name, f"must be {word} {bound} {meta['unit']}, got {value!r}")
+            raise ParameterError(name, f"must be {word} {bound} {meta['unit']}, got {shorten(value)}")
 
 
 class Validated:
@@ -78,7 +84,7 @@ class Validated:
                 except ValueError as err:
                     choices = ", ".join(str(e.value) for e in enum_type)
                     raise ParameterError(
-                        f"{type(self).__name__}.{f.name}", f"must be one of {choices}, got {value!r}"
+                        f"{type(self).__name__}.{f.name}", f"must be one of {choices}, got {shorten(value)}"
                     ) from err
                 object.__setattr__(self, f.name, value)
             if dataclasses.is_dataclass(value) or isinstance(value, Enum | str | bool):
@@ -247,7 +253,17 @@ class PlantParams(Validated):
 
     @classmethod
     def default(cls, model: ModelKind | str = ModelKind.LUMPED) -> PlantParams:
+        """The defaults of one model (TEST 1 ``lumped`` or TEST 2 ``iso``)."""
         return cls(model=ModelKind(model))
+
+    @classmethod
+    def defaults_for(cls, data: dict[str, Any]) -> PlantParams:
+        """What a partial parameter dict merges onto: the defaults of the model it names (TEST 1 when it
+        names none, or names an unknown one: then :func:`from_dict` reports the bad ``model``)."""
+        try:
+            return cls.default(data.get("model", ModelKind.LUMPED))
+        except (ValueError, TypeError):
+            return cls()
 
     def replace(self, **changes: Any) -> PlantParams:
         """A copy with top-level fields replaced (nested: pass a new sub-dataclass)."""
@@ -282,67 +298,62 @@ def _finite(value: int | float) -> bool:
         return False
 
 
-def from_dict(cls: type[T], data: dict[str, Any], *, path: str = "") -> T:
-    """Build ``cls`` from a nested dict; unknown keys and wrong types are errors naming the key."""
+def from_dict(cls: type[T], data: dict[str, Any], *, path: str = "", base: T | None = None) -> T:
+    """``base`` with the keys of the nested dict ``data`` replaced; unknown keys and wrong types are errors
+    naming the key.
+
+    A partial section merges onto the defaults of *that* section (``sava_suspension`` onto the suspension
+    SAVA, not onto a bare ``SavaParams()``, which is the seat's): each nested dict merges onto the value the
+    base holds there. Without ``base``, the defaults come from ``cls.defaults_for(data)`` when the class has
+    it (:meth:`PlantParams.defaults_for`: the defaults of the model the data names), else ``cls()``."""
     if not isinstance(data, dict):
         raise ConfigFileError(f"{path or cls.__name__}: expected a mapping, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     not_names = [k for k in data if not isinstance(k, str)]
     if not_names:
         raise ConfigFileError(
-            f"{path or cls.__name__}: key {not_names[0]!r} is not a parameter name; "
+            f"{path or cls.__name__}: key {shorten(not_names[0])} is not a parameter name; "
             f"valid keys here: {', '.join(sorted(fields))}"
         )
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigFileError(
-            f"unknown parameter {'.'.join(filter(None, [path, unknown[0]]))!r}; "
+            f"unknown parameter {shorten('.'.join(filter(None, [path, unknown[0]])))}; "
             f"valid keys here: {', '.join(sorted(fields))}"
         )
+    if base is None:
+        hook = getattr(cls, "defaults_for", None)
+        base = hook(data) if hook is not None else cls()  # type: ignore[call-arg]
     kwargs: dict[str, Any] = {}
-    defaults = cls()  # type: ignore[call-arg]
     for name, value in data.items():
         key = ".".join(filter(None, [path, name]))
-        current = getattr(defaults, name)
+        current = getattr(base, name)
         if dataclasses.is_dataclass(current):
-            kwargs[name] = from_dict(type(current), value, path=key)
+            kwargs[name] = from_dict(type(current), value, path=key, base=current)
         elif isinstance(current, Enum):
             try:
                 kwargs[name] = type(current)(value)
-            except ValueError as err:
+            except (ValueError, TypeError) as err:
                 choices = ", ".join(e.value for e in type(current))
-                raise ParameterError(key, f"must be one of {choices}, got {value!r}") from err
+                raise ParameterError(key, f"must be one of {choices}, got {shorten(value)}") from err
         elif isinstance(current, bool) or not isinstance(value, int | float) or isinstance(value, bool):
-            raise ParameterError(key, f"must be a number, got {value!r}")
+            raise ParameterError(key, f"must be a number, got {shorten(value)}")
         elif not _finite(value):  # NaN, inf, or an integer too large for a float
-            raise ParameterError(key, f"must be a finite number, got {value!r}")
+            raise ParameterError(key, f"must be a finite number, got {shorten(value)}")
         elif isinstance(current, int) and not isinstance(current, bool):
             if float(value) != int(value):
-                raise ParameterError(key, f"must be an integer, got {value!r}")
+                raise ParameterError(key, f"must be an integer, got {shorten(value)}")
             kwargs[name] = int(value)
         else:
             kwargs[name] = float(value)
-    return cls(**kwargs)
+    return dataclasses.replace(base, **kwargs)  # type: ignore[type-var]
 
 
-def load_params(path: str | Path) -> PlantParams:
-    """Read a YAML parameter file (any subset of the fields of :class:`PlantParams`)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise ConfigFileError(f"parameter file {p} not found; pass an existing YAML file") from err
-    except OSError as err:
-        raise ConfigFileError(f"cannot read parameter file {p}: {err.strerror}") from err
-    except UnicodeDecodeError as err:
-        raise ConfigFileError(f"parameter file {p} is not UTF-8 text (byte {err.start}); pass a YAML file") from err
-    try:
-        data = yaml.safe_load(text) or {}
-    except yaml.YAMLError as err:
-        raise ConfigFileError(f"parameter file {p} is not valid YAML: {err}") from err
-    except (ValueError, RecursionError) as err:  # a bad date, !!int or !!float scalar; nesting too deep
-        raise ConfigFileError(f"parameter file {p} is not valid YAML: {type(err).__name__}: {err}") from err
-    return from_dict(PlantParams, data)
+def load_params(path: str | Path, *, base: PlantParams | None = None) -> PlantParams:
+    """Read a YAML parameter file (any subset of the fields of :class:`PlantParams`), merged onto ``base``
+    (default: the defaults of the model the file names, else of TEST 1), section by section."""
+    data = read_yaml(path, what="parameter file", error=ConfigFileError, empty={})
+    return from_dict(PlantParams, data, base=base)
 
 
 def save_params(params: PlantParams, path: str | Path) -> None:

@@ -25,6 +25,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from sava_ros.errors import ParameterError, SavaError
+from sava_ros.files import shorten
+from sava_ros.models.params import range_text
 
 
 def error_line(err: SavaError) -> str:
@@ -167,7 +169,7 @@ def _descriptor(leaf: _Leaf, read_only: bool) -> ParameterDescriptor:
         read_only=bool(meta.get("read_only", read_only)),
     )
     if lo is not None or hi is not None:
-        constraints.append(f"range: [{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]")
+        constraints.append(f"range: {range_text(meta)}")
         if leaf.ros_type is Parameter.Type.DOUBLE:
             desc.floating_point_range = [
                 FloatingPointRange(
@@ -186,6 +188,21 @@ def _descriptor(leaf: _Leaf, read_only: bool) -> ParameterDescriptor:
             ]
     desc.additional_constraints = "; ".join(constraints)
     return desc
+
+
+def _given(node: Node, name: str) -> Any:
+    """The value a ``-p``/``--params-file`` override gave ``name`` (rclpy keeps it only in the node)."""
+    override = getattr(node, "_parameter_overrides", {}).get(name)
+    return getattr(override, "value", None)
+
+
+def _type_hint(leaf: _Leaf, given: Any) -> str:
+    """What a value of the wrong type should have been, quoting (a truncation of) the given value."""
+    if leaf.ros_type is Parameter.Type.DOUBLE and isinstance(given, int) and not isinstance(given, bool):
+        return f"expects a floating-point value: write {given}.0, not {given}"
+    if leaf.ros_type in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER):
+        return f"expects a number ({_TYPE_WORDS[leaf.ros_type]}), got {shorten(given)}"
+    return f"expects a {_TYPE_WORDS[leaf.ros_type]} value, got {shorten(given)}"
 
 
 def declare_dataclass_parameters(
@@ -222,11 +239,10 @@ def declare_dataclass_parameters(
         try:
             node.declare_parameter(name, initial, _descriptor(leaf, read_only))
         except InvalidParameterTypeException as err:
-            hint = " (write 5.0, not 5)" if leaf.ros_type is Parameter.Type.DOUBLE else ""
-            raise ParameterError(name, f"expects a {_TYPE_WORDS[leaf.ros_type]} value{hint}") from err
+            raise ParameterError(name, _type_hint(leaf, _given(node, name))) from err
         except InvalidParameterValueException as err:
-            meta = leaf.field.metadata
-            raise ParameterError(name, f"must lie in [{meta.get('min', '-inf')}, {meta.get('max', 'inf')}]") from err
+            given = _given(node, name)
+            raise ParameterError(name, f"must be {range_text(leaf.field.metadata)}, got {shorten(given)}") from err
         names.append(name)
     return names
 
@@ -254,8 +270,12 @@ def read_dataclass_parameters(node: Node, cls: type, *, prefix: str = "") -> Any
     try:
         return cls(**kwargs)
     except ParameterError as err:
-        if prefix and not err.field.startswith(prefix):
-            raise ParameterError(f"{prefix}{err.field}", str(err).removeprefix(f"{err.field}: ")) from err
+        # the core names a field 'RoadRunConfig.speed_kmh'; the user types the parameter 'speed_kmh'
+        name = err.field.removeprefix(f"{cls.__name__}.")
+        if not name.startswith(prefix):
+            name = f"{prefix}{name}"
+        if name != err.field:
+            raise ParameterError(name, str(err).removeprefix(f"{err.field}: ")) from err
         raise
     except ValueError as err:
         raise ParameterError(prefix.rstrip(".") or cls.__name__, str(err)) from err

@@ -25,7 +25,6 @@ from types import FrameType
 
 import numpy as np
 import rclpy
-import yaml
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -38,6 +37,7 @@ from sava_ros.bag import Bag, BagMessage, open_bag
 from sava_ros.bag.reader import problems_error
 from sava_ros.contract import CLOCK, NS_PER_S, STATE, VALVE_CMD, QosSpec, unpack_command
 from sava_ros.errors import GraphError, ParameterError
+from sava_ros.files import YamlRefusedError, load_yaml
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import clock_msg, from_msg, qos_profile
 from sava_ros.nodes.runtime import message_class
@@ -108,8 +108,8 @@ def qos_from_offered(text: str) -> QosSpec:
     only if every one was; history and depth of the first profile, a default depth where it was unknown.
     """
     try:
-        profiles = yaml.safe_load(text) if text else None
-    except yaml.YAMLError:
+        profiles = load_yaml(text) if text else None
+    except YamlRefusedError:
         profiles = None
     if not isinstance(profiles, list) or not profiles or not all(isinstance(p, dict) for p in profiles):
         return QosSpec()

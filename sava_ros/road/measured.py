@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from sava_ros.errors import RoadError
+from sava_ros.files import CSV_LIMIT, read_text, shorten
 from sava_ros.road.base import PAPER_SPEED, FloatArray, GriddedRoad, as_times, check_positive
 
 _FIX = "expected two numbers 'distance_m,height_m' with distance strictly increasing; fix or delete the row"
@@ -28,14 +29,11 @@ _FIX = "expected two numbers 'distance_m,height_m' with distance strictly increa
 def read_profile_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
     """Read ``(distance [m], height [m])`` from ``path``; a bad row is a :class:`RoadError` with its line."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise RoadError(f"{p}: cannot read road profile ({err}); give the path of a CSV text file") from err
+    text = read_text(p, what="road profile", limit=CSV_LIMIT, error=RoadError)
     dist: list[float] = []
     height: list[float] = []
     seen_data_line = False
-    # read_text has already turned \r\n and \r into \n; splitlines() would also split at \f, \v, \x1c...
+    # read_text has turned \r\n and \r into \n; splitlines() would also split at \f, \v, \x1c...
     # and so number the lines differently from an editor
     for lineno, raw in enumerate(text.split("\n"), start=1):
         line = raw.split("#", 1)[0].strip()
@@ -45,15 +43,15 @@ def read_profile_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
         first_line = not seen_data_line
         seen_data_line = True
         if len(cells) != 2:
-            raise RoadError(f"{p}:{lineno}: {len(cells)} columns in {raw.strip()!r}; {_FIX}")
+            raise RoadError(f"{p}:{lineno}: {len(cells)} columns in {shorten(raw.strip())}; {_FIX}")
         try:
             s, z = float(cells[0]), float(cells[1])
         except ValueError as err:
             if first_line and not any(_is_number(c) for c in cells):
                 continue  # a header row such as "distance_m,height_m"
-            raise RoadError(f"{p}:{lineno}: not a number in {raw.strip()!r}; {_FIX}") from err
+            raise RoadError(f"{p}:{lineno}: not a number in {shorten(raw.strip())}; {_FIX}") from err
         if not (math.isfinite(s) and math.isfinite(z)):
-            raise RoadError(f"{p}:{lineno}: NaN or infinite value in {raw.strip()!r}; {_FIX}")
+            raise RoadError(f"{p}:{lineno}: NaN or infinite value in {shorten(raw.strip())}; {_FIX}")
         if dist and s <= dist[-1]:
             raise RoadError(f"{p}:{lineno}: distance {s} m does not increase (previous point {dist[-1]} m); {_FIX}")
         dist.append(s)

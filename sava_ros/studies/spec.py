@@ -23,11 +23,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from sava_ros.control.base import parse_case
 from sava_ros.control.registry import CONTROLLERS, make_controller
 from sava_ros.errors import SavaError, StudyError
+from sava_ros.files import read_yaml
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams, SavaParams, from_dict, to_dict
 from sava_ros.road import make_road
@@ -354,12 +354,7 @@ def parse_spec(data: Any) -> SweepSpec:
 
 def load_spec(path: str | Path) -> SweepSpec:
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise StudyError(f"cannot read the sweep spec {p}: {err.strerror or err}") from err
-    except yaml.YAMLError as err:
-        raise StudyError(f"{p} is not valid YAML: {err}") from err
+    data = read_yaml(p, what="sweep spec", error=StudyError)
     try:
         return parse_spec(data)
     except StudyError as err:

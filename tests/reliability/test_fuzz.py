@@ -398,3 +398,132 @@ def yaml_property(tmp_path: Path, text: str, raw: bool, junk: bytes) -> None:
 
 def test_yaml_param_loader_gives_params_or_a_clear_error(tmp_path: Path) -> None:
     run("yaml", yaml_property, tmp_path)
+
+
+# ------------------------------------------- issue 15 classes 1 and 4: partial files, unbounded reads
+
+PARTIAL_EXAMPLES = 300
+HOSTILE_YAML_EXAMPLES = 100
+#: A refused file must not even start to expand: far below what one expanded bomb level would take.
+HOSTILE_PEAK_BYTES = 16 * 2**20
+#: No loader may take this long on a hostile file [s]: they answer in milliseconds (under 0.5 s with
+#: tracemalloc on), a bomb took minutes; generous for a loaded CI machine.
+HOSTILE_TIMEOUT_S = 20.0
+
+
+def _leaves(d: dict[str, Any], prefix: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], Any]]:
+    out: list[tuple[tuple[str, ...], Any]] = []
+    for k, v in d.items():
+        out += _leaves(v, (*prefix, k)) if isinstance(v, dict) else [((*prefix, k), v)]
+    return out
+
+
+def _nested(items: list[tuple[tuple[str, ...], Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for path, value in items:
+        node = out
+        for k in path[:-1]:
+            node = node.setdefault(k, {})
+        node[path[-1]] = value
+    return out
+
+
+#: Every field of every section of the plant parameters (the model's defaults are the same fields).
+LEAVES = [path for path, _ in _leaves(to_dict(PlantParams())) if path != ("model",)]
+
+
+@settings(max_examples=PARTIAL_EXAMPLES, **SETTINGS)
+@given(
+    model=st.sampled_from([None, "lumped", "iso"]),
+    repeated=st.lists(st.sampled_from(LEAVES), min_size=1, max_size=8, unique=True),
+    changed=st.sampled_from(LEAVES),
+    factor=st.sampled_from([1.25, 0.8]),
+)
+def partial_property(tmp_path: Path, model: str | None, repeated: list[tuple[str, ...]], changed: Any, factor: float) -> None:
+    """A file repeating any defaults changes nothing; one changed field changes exactly that field."""
+    count("partial")
+    default = PlantParams.default(model or "lumped")
+    values = dict(_leaves(to_dict(default)))
+    items = [(p, values[p]) for p in repeated] + ([(("model",), model)] if model else [])
+    path = tmp_path / "partial.yaml"
+    path.write_text(yaml.safe_dump(_nested(items)), encoding="utf-8")
+    assert load_params(path) == default
+    new = values[changed] * factor if not isinstance(values[changed], str) else values[changed]
+    if isinstance(values[changed], int):
+        new = values[changed] + 1
+    items = [(p, v) for p, v in items if p != changed] + [(changed, new)]
+    path.write_text(yaml.safe_dump(_nested(items)), encoding="utf-8")
+    try:
+        got = dict(_leaves(to_dict(load_params(path))))
+    except ParameterError:  # the changed value is outside the field's range (e.g. C_d 0.842 * 1.25 > 1)
+        return
+    assert {p for p in got if got[p] != values[p]} <= {changed}
+    assert got[changed] == new
+
+
+def test_a_partial_parameter_file_merges_onto_its_sections_defaults(tmp_path: Path) -> None:
+    run("partial", partial_property, tmp_path)
+
+
+@st.composite
+def hostile_yaml(draw: st.DrawFn) -> str:
+    """Alias bombs of any depth and fan-out, deep nesting, long scalars, many nodes, anchors in odd places."""
+    kind = draw(st.sampled_from(["bomb", "nested", "long", "many", "anchors"]))
+    if kind == "bomb":
+        levels, fan = draw(st.integers(1, 14)), draw(st.integers(2, 16))
+        lines = ["l0: &l0 [" + ", ".join(['"lol"'] * fan) + "]"]
+        lines += [f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * fan) + "]" for i in range(1, levels)]
+        if draw(st.booleans()):  # the bomb inside a real section
+            lines = ["vehicle:", *("  " + line for line in lines)]
+        return "\n".join(lines) + "\n"
+    if kind == "nested":
+        depth = draw(st.integers(10, 50_000))
+        return draw(st.sampled_from(["[", "{a: ", "- "])) * depth
+    if kind == "long":
+        return "vehicle: {m_s: '" + "x" * draw(st.integers(1_000, 3_000_000)) + "'}\n"
+    if kind == "many":
+        return "[" + "0, " * draw(st.integers(40_000, 200_000)) + "0]\n"
+    return draw(st.text(alphabet="&*ab: []{}-\n!", max_size=80))
+
+
+def _loaders() -> list[tuple[Any, tuple[type[Exception], ...]]]:
+    from sava_ros.bag.errors import BagError
+    from sava_ros.bag.metadata import read_metadata_file
+    from sava_ros.control.lyapunov import LyapunovGains
+    from sava_ros.errors import StudyError
+    from sava_ros.studies.spec import load_spec
+
+    return [
+        (load_params, (ConfigFileError, ParameterError)),
+        (load_spec, (StudyError,)),
+        (LyapunovGains.load, (ConfigFileError, ValueError)),
+        (lambda p: read_metadata_file(p.parent), (BagError,)),
+    ]
+
+
+@settings(max_examples=HOSTILE_YAML_EXAMPLES, **SETTINGS)
+@given(text=hostile_yaml())
+def hostile_yaml_property(tmp_path: Path, text: str) -> None:
+    """Every YAML loader answers a hostile file with its own one-line error (or a value), at once, in
+    bounded memory; a message never quotes more than a bounded part of the file."""
+    count("hostile yaml")
+    path = tmp_path / "metadata.yaml"  # the name read_metadata_file reads
+    path.write_text(text, encoding="utf-8")
+    for i, (load, errors) in enumerate(_loaders()):
+        if i == 0:  # memory of one loader (tracemalloc slows parsing several times): they share the reader
+            tracemalloc.start()
+        try:
+            with time_limit(HOSTILE_TIMEOUT_S):
+                load(path)
+        except errors as err:
+            message = str(err)
+            assert "\n" not in message and len(message) < 1000, message[:2000]
+        finally:
+            if i == 0:
+                _, peak = tracemalloc.get_traced_memory()
+                tracemalloc.stop()
+                assert peak < HOSTILE_PEAK_BYTES + 3 * len(text), peak
+
+
+def test_hostile_yaml_is_refused_at_once_by_every_loader(tmp_path: Path) -> None:
+    run("hostile yaml", hostile_yaml_property, tmp_path)

@@ -1,0 +1,119 @@
+"""Bounded reading of the files a user hands the project: one size limit, one YAML loader.
+
+Every file the project reads on a user's word (parameter and sweep YAML, gains, CSV roads, a bag's
+metadata.yaml) goes through :func:`read_text` and, for YAML, :func:`load_yaml`: a read stops one byte past
+its limit (``/dev/zero`` or a multi-GB file fails at once instead of filling memory), and YAML aliases are
+refused before anything is built (an alias "billion laughs" bomb of 700 bytes expands to gigabytes), with a
+cap on the number of nodes as well. Errors are one line and quote values through :func:`shorten`, so a
+message never embeds an unbounded value.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+#: Largest configuration file (parameters, sweep spec, gains, bag metadata.yaml) [bytes]: the real ones
+#: are a few KiB; a bag with thousands of files stays well below.
+CONFIG_LIMIT = 4 * 2**20
+#: Largest CSV road profile [bytes]: 64 MiB is ~3 million rows (300 km at 10 cm spacing), far beyond a
+#: measured profile (a few MB), and reads /dev/zero in a fraction of a second.
+CSV_LIMIT = 64 * 2**20
+#: Most YAML events (scalars, sequence/mapping starts and ends) one configuration document may hold: a
+#: parameter file has ~150, a bag's metadata.yaml ~10 per file and ~20 per topic; 50 000 parse in ~0.2 s.
+YAML_EVENT_LIMIT = 50_000
+#: Longest quoted value in an error message [characters].
+QUOTE_LIMIT = 60
+
+
+def shorten(value: object, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)``, cut to ``limit`` characters with the total length said: safe to put in a message."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
+def _size(n: int) -> str:
+    return f"{n / 2**20:g} MiB" if n >= 2**20 else f"{n} bytes"
+
+
+def read_bytes(path: str | Path, *, what: str, limit: int = CONFIG_LIMIT, error: type[Exception]) -> bytes:
+    """The bytes of ``path``, at most ``limit`` of them; ``error`` (one line naming ``what``) otherwise."""
+    p = Path(path)
+    try:
+        with p.open("rb") as f:
+            data = f.read(limit + 1)
+    except FileNotFoundError as err:
+        raise error(f"{p}: cannot read {what}: not found; pass an existing file") from err
+    except IsADirectoryError as err:
+        raise error(f"{p}: cannot read {what}: it is a directory; pass a file") from err
+    except OSError as err:
+        raise error(f"{p}: cannot read {what}: {err.strerror or err}") from err
+    if len(data) > limit:
+        raise error(
+            f"{p}: cannot read {what}: larger than {_size(limit)}, the limit for this file; pass the right file"
+        )
+    return data
+
+
+def read_text(path: str | Path, *, what: str, limit: int = CONFIG_LIMIT, error: type[Exception]) -> str:
+    """:func:`read_bytes` decoded as UTF-8 with universal newlines (``\\r\\n`` and ``\\r`` become ``\\n``)."""
+    data = read_bytes(path, what=what, limit=limit, error=error)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise error(f"{path}: cannot read {what}: not UTF-8 text (byte {err.start}); pass a text file") from err
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
+class YamlRefusedError(ValueError):
+    """A YAML text that is not valid, uses aliases, or holds too many nodes (the message says which); the
+    loaders turn it into their own SavaError (this module imports nothing of the package)."""
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    return text if len(text) <= 300 else text[:300] + "..."
+
+
+def _loader() -> Any:
+    return getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when present: ~10x faster
+
+
+def load_yaml(text: str, *, events: int = YAML_EVENT_LIMIT) -> Any:
+    """Parse one YAML document with aliases refused and at most ``events`` events: a :class:`YamlRefusedError`
+    (one line) for anything else, including yaml's own ValueError/RecursionError on bad scalars or nesting.
+
+    The events are scanned first (cheap, nothing is built), so a bomb is refused before it expands."""
+    loader = _loader()
+    try:
+        for n, event in enumerate(yaml.parse(text, Loader=loader), start=1):
+            if isinstance(event, yaml.AliasEvent):
+                raise YamlRefusedError(
+                    f"uses the YAML alias *{shorten(event.anchor)[1:-1]}; aliases and anchors are not "
+                    "accepted here: write the values out"
+                )
+            if n > events:
+                raise YamlRefusedError(f"holds more than {events} YAML nodes; this is not a configuration file")
+        return yaml.load(text, Loader=loader)
+    except yaml.YAMLError as err:
+        raise YamlRefusedError(f"is not valid YAML: {_one_line(err)}") from err
+    except (ValueError, RecursionError) as err:  # a bad date, !!int or !!float scalar; nesting too deep
+        if isinstance(err, YamlRefusedError):
+            raise
+        raise YamlRefusedError(f"is not valid YAML: {type(err).__name__}: {_one_line(err)}") from err
+
+
+def read_yaml(
+    path: str | Path, *, what: str, error: type[Exception], limit: int = CONFIG_LIMIT, empty: Any = None
+) -> Any:
+    """Read and parse a YAML file with every limit of this module; ``empty`` for an empty document."""
+    text = read_text(path, what=what, limit=limit, error=error)
+    try:
+        data = load_yaml(text)
+    except YamlRefusedError as err:
+        raise error(f"{what} {Path(path)} {err}") from err
+    return empty if data is None else data

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -15,7 +16,8 @@ from enum import Enum
 from sava_ros.contract import CHANNELS, STATE, STATE_ESTIMATE, Mode
 from sava_ros.errors import ParameterError
 from sava_ros.estimation.kalman import EstimatorParams
-from sava_ros.models.params import Validated, param_field, range_text
+from sava_ros.models.params import Validated, check_range, param_field, range_text
+from sava_ros.timebase import MAX_CLOCK_HZ, MAX_PLAYBACK_RATE
 
 #: The contract topics with the full-state layout a controller can take its state from.
 STATE_TOPICS: tuple[str, ...] = (STATE.name, STATE_ESTIMATE.name)
@@ -351,6 +353,33 @@ class EstimatorRunConfig(NodeRunConfig):
         if unknown:
             measured = [c for c in CHANNELS if not c.startswith("area_")]
             raise ParameterError("channels", f"unknown channel {unknown[0]!r}; valid: {', '.join(measured)}")
+
+
+@dataclass(frozen=True)
+class PlayOptions:
+    """What ``sava bag play`` takes (rosbag2's names where it has them); the ranges are the project's time
+    bounds (``sava_ros.timebase``), checked here and by the CLI's options before anything starts."""
+
+    rate: float = param_field(1.0, "-", "playback speed factor", gt=0.0, le=MAX_PLAYBACK_RATE, source="-")
+    """Playback speed factor; ``math.inf`` (internal callers only) plays as fast as the ``before_publish``
+    hook allows."""
+    loop: bool = False
+    topics: tuple[str, ...] = ()
+    """Only these topics (empty: all)."""
+    start_offset: float = param_field(0.0, "s", "skip this much log time from the bag's start", ge=0.0, source="-")
+    clock_hz: float = param_field(
+        0.0, "Hz", "publish /clock from bag time at this wall rate (0: no /clock)", ge=0.0, le=MAX_CLOCK_HZ, source="-"
+    )
+    wait_for_subscribers: int = param_field(
+        0, "-", "before playing, wait until every publisher has this many subscribers", ge=0, source="-"
+    )
+    wait_timeout: float = param_field(10.0, "s", "give up waiting for subscribers after this long", gt=0.0, source="-")
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.metadata and not (f.name == "rate" and value == math.inf):
+                check_range(f.name, float(value), f.metadata)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,9 @@ from pathlib import Path
 
 from sava_ros.bag import export_csv, format_info, info, repair
 from sava_ros.cli.analyze import load_run, params_option
+from sava_ros.cli.options import field_type
 from sava_ros.control.registry import CONTROLLERS
+from sava_ros.runconfig import PlayOptions
 
 #: Exit code of verify-controller when a command differs (2 is a user error, as everywhere in the CLI).
 EXIT_MISMATCH = 1
@@ -48,7 +50,7 @@ def _repair(args: argparse.Namespace) -> int:
 
 
 def _play(args: argparse.Namespace) -> int:
-    from sava_ros.nodes.player import PlayOptions, play_bag
+    from sava_ros.nodes.player import play_bag
 
     options = PlayOptions(
         rate=args.rate,
@@ -139,15 +141,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the recorded QoS, like `ros2 bag play`. Ctrl-C stops.",
     )
     pp.add_argument("path", type=Path, help="bag directory or .mcap file")
-    pp.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    pp.add_argument(
+        "--rate", type=field_type(PlayOptions, "rate"), default=1.0, help="playback speed factor (default 1)"
+    )
     pp.add_argument("--loop", action="store_true", help="play again from the start at the end")
     pp.add_argument("--topics", nargs="+", metavar="T", help="play only these topics")
     pp.add_argument(
-        "--start-offset", type=float, default=0.0, metavar="S", help="start this many seconds into the bag (default 0)"
+        "--start-offset",
+        type=field_type(PlayOptions, "start_offset"),
+        default=0.0,
+        metavar="S",
+        help="start this many seconds into the bag (default 0)",
     )
     pp.add_argument(
         "--clock",
-        type=float,
+        type=field_type(PlayOptions, "clock_hz"),
         nargs="?",
         const=100.0,
         default=None,
@@ -156,14 +164,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     pp.add_argument(
         "--wait-for-subscribers",
-        type=int,
+        type=field_type(PlayOptions, "wait_for_subscribers"),
         default=0,
         metavar="N",
         help="wait until every played topic has N subscribers before starting (default: do not wait)",
     )
     pp.add_argument(
         "--wait-timeout",
-        type=float,
+        type=field_type(PlayOptions, "wait_timeout"),
         default=10.0,
         metavar="S",
         help="give up waiting for subscribers after S seconds (default 10)",
@@ -189,5 +197,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="start the real controller node in a private DDS domain and play the recorded states to it",
     )
-    pv.add_argument("--timeout", type=float, default=30.0, help="--ros: seconds to wait for the node (default 30)")
+    pv.add_argument(
+        "--timeout",
+        type=field_type(PlayOptions, "wait_timeout"),
+        default=30.0,
+        help="--ros: seconds to wait for the node (default 30)",
+    )
     pv.set_defaults(func=_verify)

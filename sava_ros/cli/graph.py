@@ -7,6 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from sava_ros.cli.options import field_type
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.contract import Mode
 from sava_ros.control.registry import make_controller
@@ -58,7 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--command-timeout",
-        type=float,
+        type=field_type(PlantRunConfig, "command_timeout"),
         default=PlantRunConfig.command_timeout,
         help="plant watchdog [s] (default %(default)s)",
     )

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sava_ros.cli.options import field_type
 from sava_ros.contract import CHANNELS
 from sava_ros.control.base import Case, Controller
 from sava_ros.control.registry import CONTROLLERS, make_controller
@@ -18,6 +19,7 @@ from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams, load_params
 from sava_ros.road import make_road, road_specs
 from sava_ros.road.base import RoadProfile
+from sava_ros.runconfig import PlantRunConfig, RoadRunConfig
 from sava_ros.sim.simulate import EstimatedRun, simulate, simulate_estimated
 
 
@@ -30,7 +32,12 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         help="lumped: TEST 1 occupant mass; iso: TEST 2 two-mass human (default lumped)",
     )
     p.add_argument("--road", default="swell", help=f"road profile: {', '.join(road_specs())} (default swell)")
-    p.add_argument("--speed-kmh", type=float, default=50.0, help="vehicle speed [km/h] (default 50)")
+    p.add_argument(
+        "--speed-kmh",
+        type=field_type(RoadRunConfig, "speed_kmh"),
+        default=50.0,
+        help="vehicle speed [km/h] (default 50)",
+    )
     p.add_argument(
         "--case",
         default="both",
@@ -42,8 +49,10 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         default="lyapunov" if "lyapunov" in CONTROLLERS else "passive",
         help=f"controller: {', '.join(CONTROLLERS)}",
     )
-    p.add_argument("--duration", type=float, default=5.0, help="simulated time [s] (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="seed of random roads (default 0)")
+    p.add_argument(
+        "--duration", type=field_type(PlantRunConfig, "duration"), default=5.0, help="simulated time [s] (default 5)"
+    )
+    p.add_argument("--seed", type=field_type(RoadRunConfig, "seed"), default=0, help="seed of random roads (default 0)")
     p.add_argument("--params", type=Path, default=None, help="YAML file overriding plant parameters")
 
 
@@ -52,7 +61,9 @@ def params_from_args(args: argparse.Namespace) -> PlantParams:
     base = PlantParams.default(args.model)
     if args.params:
         base = load_params(args.params, base=base)
-    return base.replace(model=ModelKind(args.model))
+    params = base.replace(model=ModelKind(args.model))
+    params.integration.periods(args.duration, name="--duration")  # at least one control period
+    return params
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -57,7 +57,8 @@ class DriverLoop:
     def offer_command(self, msg: JointArrays, now_s: float) -> bool:
         """A /sava/valve_cmd arrived at ``now_s``; returns whether the guard accepted it."""
         accepted = self.guard.submit_command(msg, now_s)
-        self.latency.add(now_s - s_from_ns(msg.stamp_ns))
+        if not self.guard.from_the_future(s_from_ns(msg.stamp_ns), now_s):  # refused: its latency would be < 0
+            self.latency.add(now_s - s_from_ns(msg.stamp_ns))
         return accepted
 
     def estop(self, active: bool) -> None:

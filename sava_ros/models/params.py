@@ -20,6 +20,7 @@ import yaml
 from sava_ros.errors import ConfigFileError, ParameterError
 from sava_ros.files import read_yaml, shorten
 from sava_ros.models.layout import ModelKind
+from sava_ros.timebase import MAX_RATE_HZ, MAX_TIME_S, MIN_TIME_S
 
 
 def param_field(
@@ -33,7 +34,18 @@ def param_field(
     lt: float | None = None,
     source: str = "paper",
 ) -> Any:
-    """A dataclass field with its unit, doc, source and range in ``metadata``."""
+    """A dataclass field with its unit, doc, source and range in ``metadata``.
+
+    A time span (unit ``s``) or rate (``Hz``) gets the project's time bounds (``sava_ros.timebase``) where
+    the field sets none: a positive span is at least ``MIN_TIME_S``, every span at most ``MAX_TIME_S``,
+    every rate at most ``MAX_RATE_HZ``."""
+    if unit == "s":
+        if gt == 0:
+            gt, ge = None, MIN_TIME_S
+        if le is None and lt is None:
+            le = MAX_TIME_S
+    elif unit == "Hz" and le is None and lt is None:
+        le = MAX_RATE_HZ
     meta = {
         "unit": unit,
         "doc": doc,
@@ -62,13 +74,15 @@ def range_text(meta: Any) -> str:
     return ", ".join(f"{word} {meta[key]:g}" for key, _, word in _RANGE_CHECKS if meta.get(key) is not None)
 
 
-def _check_range(name: str, value: float, meta: Any) -> None:
+def check_range(name: str, value: float, meta: Any) -> None:
+    """A ``ParameterError`` naming ``name`` unless ``value`` is finite and inside the range in ``meta``."""
+    unit = "" if meta.get("unit", "-") == "-" else f" {meta['unit']}"
     if not math.isfinite(value):
-        raise ParameterError(name, f"must be a finite number [{meta['unit']}], got {shorten(value)}")
+        raise ParameterError(name, f"must be a finite number{unit and f' [{unit[1:]}]'}, got {shorten(value)}")
     for key, ok, word in _RANGE_CHECKS:
         bound = meta.get(key)
         if bound is not None and not ok(value, bound):
-            raise ParameterError(name, f"must be {word} {bound} {meta['unit']}, got {shorten(value)}")
+            raise ParameterError(name, f"must be {word} {bound:g}{unit}, got {shorten(value)}")
 
 
 class Validated:
@@ -93,7 +107,7 @@ class Validated:
             if not m:
                 continue
             if isinstance(value, int | float):
-                _check_range(f"{type(self).__name__}.{f.name}", float(value), m)
+                check_range(f"{type(self).__name__}.{f.name}", float(value), m)
         self._check()
 
     def _check(self) -> None:
@@ -228,6 +242,21 @@ class IntegrationParams(Validated):
     def h(self) -> float:
         """Internal step [s]."""
         return self.dt / self.substeps
+
+    def periods(self, duration: float, *, name: str = "duration") -> int:
+        """Control periods in ``duration`` seconds: the one check that a run is at least one period long
+        (a shorter one has nothing to step: a graph waited for a first state that never came) and no
+        longer than ``MAX_TIME_S``; a ``ParameterError`` naming ``name`` otherwise."""
+        if not (isinstance(duration, int | float) and math.isfinite(duration) and 0 < duration <= MAX_TIME_S):
+            raise ParameterError(name, f"must be > 0 s and <= {MAX_TIME_S:g} s, got {shorten(duration)}")
+        n = round(duration * self.control_rate_hz)
+        if n < 1:
+            raise ParameterError(
+                name,
+                f"{duration:g} s is shorter than one control period ({self.dt:g} s at {self.control_rate_hz:g} Hz); "
+                f"give at least {self.dt:g} s",
+            )
+        return n
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,7 @@ from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import clock_msg, from_msg, qos_profile
 from sava_ros.nodes.runtime import message_class
 from sava_ros.realtime.clock import sleep_until_ns
-from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, RoadRunConfig
+from sava_ros.runconfig import ControllerRunConfig, PlantRunConfig, PlayOptions, RoadRunConfig
 
 #: Longest wait at the end of a playback for the subscribers to acknowledge the last messages [s].
 ACK_TIMEOUT_S = 5.0
@@ -50,35 +50,6 @@ ACK_TIMEOUT_S = 5.0
 SLEEP_SLICE_S = 0.05
 #: Depth used when a recorded profile gives none (discovery reports history 'unknown', depth 0).
 DEFAULT_DEPTH = 10
-
-
-@dataclass(frozen=True)
-class PlayOptions:
-    """What ``sava bag play`` takes (rosbag2's names where it has them)."""
-
-    rate: float = 1.0
-    """Playback speed factor; ``math.inf`` plays as fast as the ``before_publish`` hook allows."""
-    loop: bool = False
-    topics: tuple[str, ...] = ()
-    """Only these topics (empty: all)."""
-    start_offset: float = 0.0
-    """Skip this many seconds of log time from the bag's start [s]."""
-    clock_hz: float = 0.0
-    """Publish /clock from bag time at this wall rate [Hz] (0: no /clock)."""
-    wait_for_subscribers: int = 0
-    """Before playing, wait until every publisher has this many subscribers (discovery takes time)."""
-    wait_timeout: float = 10.0
-    """Give up waiting for subscribers after this long [s]."""
-
-    def __post_init__(self) -> None:
-        if not self.rate > 0:
-            raise ParameterError("rate", f"must be > 0, got {self.rate!r}")
-        if not (self.start_offset >= 0 and math.isfinite(self.start_offset)):
-            raise ParameterError("start_offset", f"must be >= 0 s, got {self.start_offset!r}")
-        if not (self.clock_hz >= 0 and math.isfinite(self.clock_hz)):
-            raise ParameterError("clock", f"must be >= 0 Hz, got {self.clock_hz!r}")
-        if self.wait_for_subscribers < 0 or not self.wait_timeout > 0:
-            raise ParameterError("wait_for_subscribers", "needs a count >= 0 and a timeout > 0 s")
 
 
 @dataclass

@@ -7,6 +7,9 @@
   commanded areas as soon as valid commands come back. Unlike a forward-command controller, a command is
   never held forever.
 - Emergency stop: forces the fail-safe opening until it is reset.
+- A command stamped more than ``FUTURE_STAMP_TOLERANCE_S`` ahead of the receiver's clock is refused and
+  counted (``rejected_future stamp``): a bad clock or a forgery, whose negative latency would poison the
+  latency statistics.
 
 Times are seconds on whatever clock the owner uses (sim time in lockstep, wall time on hardware).
 """
@@ -25,6 +28,7 @@ from sava_ros.errors import CommandRejectedError, ParameterError
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
 from sava_ros.plant.step import validate_command
+from sava_ros.timebase import FUTURE_STAMP_TOLERANCE_S, s_from_ns
 
 
 class GuardState(StrEnum):
@@ -88,8 +92,24 @@ class CommandGuard:
         self._last_reason = ""
         self._timed_out = False
 
-    def submit(self, areas: Sequence[float] | np.ndarray, t: float) -> bool:
-        """Offer a command at time ``t``; returns whether it was accepted (possibly clamped)."""
+    @staticmethod
+    def from_the_future(stamp_s: float, t: float) -> bool:
+        """Whether a command stamped ``stamp_s`` is beyond ``FUTURE_STAMP_TOLERANCE_S`` ahead of the
+        receiver's clock ``t``: such a command is refused, and kept out of the latency statistics (its
+        "latency" would be negative)."""
+        return not stamp_s - t <= FUTURE_STAMP_TOLERANCE_S  # a NaN stamp is refused too
+
+    def submit(self, areas: Sequence[float] | np.ndarray, t: float, *, stamp_s: float | None = None) -> bool:
+        """Offer a command at time ``t`` (stamped ``stamp_s`` on the same clock, when known); returns whether
+        it was accepted (possibly clamped)."""
+        if stamp_s is not None and self.from_the_future(stamp_s, t):
+            return self._reject(
+                CommandRejectedError(
+                    f"valve command stamped {stamp_s - t:.6g} s ahead of this clock (tolerance "
+                    f"{FUTURE_STAMP_TOLERANCE_S:g} s); check the sender's clock",
+                    reason="future stamp",
+                )
+            )
         try:
             clamped = validate_command(areas, self.params)
         except CommandRejectedError as err:
@@ -118,7 +138,7 @@ class CommandGuard:
                     reason="missing entry",
                 )
             )
-        return self.submit(unpack_command(msg), t)
+        return self.submit(unpack_command(msg), t, stamp_s=s_from_ns(msg.stamp_ns))
 
     def _reject(self, err: CommandRejectedError) -> bool:
         self._rejected[err.reason] += 1

@@ -60,8 +60,6 @@ class PlantLoop:
         road_timeout: float = 0.1,
         x0: np.ndarray | None = None,
     ) -> None:
-        if not duration > 0:
-            raise ParameterError("duration", f"must be > 0 s, got {duration!r}")
         if not road_timeout > 0:
             raise ParameterError("road_timeout", f"must be > 0 s, got {road_timeout!r}")
         self.road_timeout = road_timeout
@@ -69,7 +67,7 @@ class PlantLoop:
         self.params = params
         self.plant = Plant(params, x0)
         self.guard = CommandGuard(params, command_timeout=command_timeout)
-        self.n_steps = round(duration * params.integration.control_rate_hz)
+        self.n_steps = params.integration.periods(duration)
         self.latency = LatencyStats()
         self.counters = PlantCounters()
         self._road: tuple[float, float] | None = None  # the sample the current period uses
@@ -127,14 +125,17 @@ class PlantLoop:
 
     def offer_areas(self, areas: np.ndarray, stamp_ns: int, now_s: float, *, latency_s: float | None = None) -> bool:
         """:meth:`offer_command` for a command already in the contract's entry order (the node's fast path)."""
-        return self._offer(stamp_ns, now_s, latency_s, lambda: self.guard.submit(areas, now_s))
+        return self._offer(
+            stamp_ns, now_s, latency_s, lambda: self.guard.submit(areas, now_s, stamp_s=s_from_ns(stamp_ns))
+        )
 
     def _offer(self, stamp_ns: int, now_s: float, latency_s: float | None, submit: Callable[[], bool]) -> bool:
         if self.mode is Mode.LOCKSTEP and stamp_ns != self.t_ns:
             self.counters.stale_commands += 1
             return False
         accepted = submit()
-        self.latency.add(now_s - s_from_ns(stamp_ns) if latency_s is None else latency_s)
+        if not self.guard.from_the_future(s_from_ns(stamp_ns), now_s):  # refused, and no latency: it is < 0
+            self.latency.add(now_s - s_from_ns(stamp_ns) if latency_s is None else latency_s)
         if accepted:
             self._cmd_stamp_ns = stamp_ns
         return accepted

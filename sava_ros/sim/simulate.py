@@ -72,10 +72,8 @@ def _setup(
 ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """What every simulation loop starts from: period count, control instants [s], the road sample of
     each instant (checked finite) and the initial state."""
-    if not duration > 0:
-        raise SimulationError(f"duration must be > 0 s, got {duration!r}")
     it = params.integration
-    n = round(duration * it.control_rate_hz)
+    n = it.periods(duration)
     t = np.arange(n) * it.dt
     rs = np.ascontiguousarray(road_samples(road, t))
     if not np.all(np.isfinite(rs)):

@@ -25,19 +25,20 @@ def test_commands_reach_the_simulated_rig_through_the_guard() -> None:
         failsafe = np.array(hyd.passive_areas(params))
         np.testing.assert_array_equal(loop.write(0.0), failsafe)
         assert len(loop.poll()) == 1  # the simulated rig steps once per write
-        assert loop.offer_command(pack_command(A, first.stamp_ns), 0.001)
+        # the commands below are stamped on the test's clock (0 s), as a real one is on the receiver's
+        assert loop.offer_command(pack_command(A, 0), 0.001)
         np.testing.assert_array_equal(loop.write(0.002), A)
         (state,) = loop.poll()
         k = {n: i for i, n in enumerate(state.names)}
         np.testing.assert_array_equal([state.position[k[n]] for n in VALVE_ENTRIES], A)  # the plant's valves
         assert loop.report(0.002)[:2] == ("ok", "running")
-        assert not loop.offer_command(pack_command(np.array([np.nan, 1e-5]), first.stamp_ns), 0.003)
+        assert not loop.offer_command(pack_command(np.array([np.nan, 1e-5]), 0), 0.003)
         np.testing.assert_array_equal(loop.write(0.003), A)  # a rejected command changes nothing
         np.testing.assert_array_equal(loop.write(0.001 + 2 * TIMEOUT), failsafe)  # the watchdog
         level, message, values = loop.report(0.001 + 2 * TIMEOUT)
         assert level == "error" and message.startswith("timeout") and values["rejected_non-finite"] == 1
         assert values["writes"] == 4 and values["samples"] == 3 and values["backend_backend"] == "sim"
-        loop.offer_command(pack_command(A, first.stamp_ns), 0.02)
+        loop.offer_command(pack_command(A, 0), 0.02)
         loop.estop(True)
         np.testing.assert_array_equal(loop.write(0.02), failsafe)
         assert loop.report(0.02)[0] == "error"

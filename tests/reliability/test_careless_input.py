@@ -84,8 +84,11 @@ def test_every_recorded_run_description_rebuilds_its_parameters() -> None:
 # ------------------------------------------------------------------------ class 4: unbounded reads
 
 #: The "billion laughs": 9 levels of 9 aliases, ~700 bytes, ~4e8 strings when expanded.
-ALIAS_BOMB = "a: &a [" + ", ".join(['"lol"'] * 9) + "]\n" + "".join(
-    f"{n}: &{n} [" + ", ".join([f"*{p}"] * 9) + "]\n" for p, n in zip("abcdefgh", "bcdefghi", strict=True)
+ALIAS_BOMB = (
+    "a: &a ["
+    + ", ".join(['"lol"'] * 9)
+    + "]\n"
+    + "".join(f"{n}: &{n} [" + ", ".join([f"*{p}"] * 9) + "]\n" for p, n in zip("abcdefgh", "bcdefghi", strict=True))
 )
 
 

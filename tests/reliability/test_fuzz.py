@@ -439,7 +439,9 @@ LEAVES = [path for path, _ in _leaves(to_dict(PlantParams())) if path != ("model
     changed=st.sampled_from(LEAVES),
     factor=st.sampled_from([1.25, 0.8]),
 )
-def partial_property(tmp_path: Path, model: str | None, repeated: list[tuple[str, ...]], changed: Any, factor: float) -> None:
+def partial_property(
+    tmp_path: Path, model: str | None, repeated: list[tuple[str, ...]], changed: Any, factor: float
+) -> None:
     """A file repeating any defaults changes nothing; one changed field changes exactly that field."""
     count("partial")
     default = PlantParams.default(model or "lumped")

@@ -529,3 +529,99 @@ def hostile_yaml_property(tmp_path: Path, text: str) -> None:
 
 def test_hostile_yaml_is_refused_at_once_by_every_loader(tmp_path: Path) -> None:
     run("hostile yaml", hostile_yaml_property, tmp_path)
+
+
+# ------------------------------------------------------------- issue 15 class 5: edge values of time
+
+TIME_OPTION_EXAMPLES = 300
+STAMP_EXAMPLES = 300
+
+
+def _time_options() -> list[tuple[list[str], Any]]:
+    """(argv prefix, action) of every ``sava`` option whose value is checked against a field's range."""
+    import argparse
+
+    from sava_ros.cli.main import build_parser
+    from sava_ros.cli.options import FieldType
+
+    out: list[tuple[list[str], Any]] = []
+
+    def walk(parser: argparse.ArgumentParser, path: list[str]) -> None:
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, [*path, name])
+            elif action.option_strings and isinstance(action.type, FieldType):
+                needs_path = any(a.dest == "path" for a in parser._actions)
+                out.append(([*path, *(["bag.mcap"] if needs_path else [])], action))
+
+    walk(build_parser(), [])
+    return out
+
+
+TIME_OPTIONS = _time_options()
+time_text = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(10**30), 10**30).map(str),
+    st.sampled_from(["1e308", "-1e308", "1e-320", "5e-324", "0", "-0", "1e9", "3600", "3600.0001", "nan", "inf"]),
+    st.sampled_from(["0.0001", "0.001", "1e-6", "0.999e-6", "1000", "1000.5", "1e5", "100000.1"]),
+    st.text(max_size=12),
+)
+
+
+@settings(max_examples=TIME_OPTION_EXAMPLES, **SETTINGS)
+@given(option=st.sampled_from(TIME_OPTIONS), text=time_text)
+def time_option_property(option: tuple[list[str], Any], text: str) -> None:
+    """Any value of any time-like option parses to a value inside its field's range, or argparse refuses it
+    (exit 2, one error line) before the command starts."""
+    import contextlib
+    import io
+
+    from sava_ros.cli.main import build_parser
+
+    count("time options")
+    argv, action = option
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            args = build_parser().parse_args([*argv, f"{action.option_strings[0]}={text}"])
+    except SystemExit as exited:
+        assert exited.code == 2
+        last = err.getvalue().strip().splitlines()[-1]
+        assert "error: argument " + action.option_strings[0] in last and len(last) < 300, last
+        return
+    value = getattr(args, action.dest)
+    lo, hi = action.type.bounds
+    assert math.isfinite(value) and (lo is None or lo <= value) and (hi is None or value <= hi), (argv, value)
+
+
+def test_time_like_options_accept_only_their_range() -> None:
+    assert len(TIME_OPTIONS) >= 10
+    run("time options", time_option_property)
+
+
+@settings(max_examples=STAMP_EXAMPLES, **SETTINGS)
+@given(
+    now=st.floats(0.0, 4e9),
+    ahead=st.one_of(st.floats(-10.0, 10.0), st.floats(allow_nan=True, allow_infinity=False), st.just(0.05)),
+)
+def stamp_property(now: float, ahead: float) -> None:
+    """A command stamped ``ahead`` seconds after the receiver's clock is accepted iff ahead <= tolerance;
+    no latency below -tolerance ever reaches the statistics."""
+    from sava_ros.sim.loops import PlantLoop
+    from sava_ros.timebase import FUTURE_STAMP_TOLERANCE_S, ns_from_s
+
+    count("stamps")
+    loop = PlantLoop(PARAMS, mode="realtime", duration=1.0, command_timeout=0.05)
+    stamp = now + ahead
+    if not math.isfinite(stamp) or abs(stamp) > 9e9:  # beyond an int64 ns stamp: cannot be on the wire
+        return
+    stamp_ns = ns_from_s(stamp)
+    accepted = loop.offer_areas(np.array(hyd.passive_areas(PARAMS)), stamp_ns, now)
+    assert accepted == (stamp_ns / 1e9 - now <= FUTURE_STAMP_TOLERANCE_S)
+    lat = loop.latency.percentiles()
+    assert loop.latency.count == 0 or lat["max"] >= -FUTURE_STAMP_TOLERANCE_S - 1e-6
+
+
+def test_future_stamped_commands_are_refused_and_kept_out_of_the_latency() -> None:
+    run("stamps", stamp_property)

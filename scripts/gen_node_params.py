@@ -40,6 +40,13 @@ def render() -> str:
         "Doubles must be written with a decimal point (`5.0`). The physical parameters and their sources are",
         "explained in [model.md](model.md).",
         "",
+        "A partial section keeps the defaults of that section for every field it does not set: `-p",
+        "sava_suspension.stroke:=0.1` (or a `--params` YAML of `sava simulate` with only that key) changes the",
+        "suspension SAVA's stroke and nothing else; the defaults below are those of each section.",
+        "Time spans (unit s) and rates (Hz) are bounded in `sava_ros/timebase.py`: a positive span is at least",
+        "1 us and every span at most one hour, every rate at most 100 kHz, unless a field sets tighter bounds;",
+        "a run must be at least one control period long.",
+        "",
     ]
     for exe, node, parts in NODES:
         lines += [

@@ -91,12 +91,14 @@ def test_every_recorded_run_description_rebuilds_its_parameters() -> None:
 
 # ------------------------------------------------------------------------ class 4: unbounded reads
 
-#: The "billion laughs": 9 levels of 9 aliases, ~700 bytes, ~4e8 strings when expanded.
+#: The "billion laughs" in a real section: 9 levels of 9 aliases, ~700 bytes, ~4e8 strings when expanded.
+#: The old loader built it (shared references, cheap), then quoted it in its "model: must be one of" error:
+#: the repr walked every reference (minutes, gigabytes).
 ALIAS_BOMB = (
-    "a: &a ["
+    "model:\n  - &a ["
     + ", ".join(['"lol"'] * 9)
     + "]\n"
-    + "".join(f"{n}: &{n} [" + ", ".join([f"*{p}"] * 9) + "]\n" for p, n in zip("abcdefgh", "bcdefghi", strict=True))
+    + "".join(f"  - &{n} [" + ", ".join([f"*{p}"] * 9) + "]\n" for p, n in zip("abcdefgh", "bcdefghi", strict=True))
 )
 
 

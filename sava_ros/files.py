@@ -93,7 +93,7 @@ def load_yaml(text: str, *, events: int = YAML_EVENT_LIMIT) -> Any:
         for n, event in enumerate(yaml.parse(text, Loader=loader), start=1):
             if isinstance(event, yaml.AliasEvent):
                 raise YamlRefusedError(
-                    f"uses the YAML alias *{shorten(event.anchor)[1:-1]}; aliases and anchors are not "
+                    f"uses the YAML alias *{shorten(event.anchor)[1:-1]}; aliases are not "
                     "accepted here: write the values out"
                 )
             if n > events:

@@ -29,10 +29,9 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import Any, TextIO
 
-import yaml
-
 from sava_ros.contract import STACK_DUMP_SIGNAL
 from sava_ros.errors import GraphError
+from sava_ros.files import YamlRefusedError, load_yaml
 
 #: How often wait() looks at the children [s]: short enough that an early death is reported at once.
 POLL_INTERVAL_S = 0.05
@@ -64,9 +63,17 @@ def _param_text(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_param_text(v) for v in value) + "]"
     text = str(getattr(value, "value", value))  # enums by value
-    if isinstance(value, str) and not isinstance(yaml.safe_load(text or "''"), str):
-        return "'" + text.replace("'", "''") + "'"  # "1" or "true" meant as a string
+    if isinstance(value, str) and not _reads_as_string(text):
+        return "'" + text.replace("'", "''") + "'"  # "1" or "true" (or "[", "*a") meant as a string
     return text
+
+
+def _reads_as_string(text: str) -> bool:
+    """Whether ``-p name:=TEXT`` reaches the node as the string TEXT (not a number, a list, an error)."""
+    try:
+        return isinstance(load_yaml(text or "''"), str)
+    except YamlRefusedError:
+        return False
 
 
 def node_argv(

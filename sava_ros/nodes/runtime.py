@@ -40,6 +40,7 @@ container does.
 from __future__ import annotations
 
 import faulthandler
+import itertools
 import json
 import os
 import signal
@@ -62,7 +63,8 @@ from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
 
 from sava_ros.contract import STACK_DUMP_SIGNAL, QosSpec, Topic
-from sava_ros.errors import SavaError
+from sava_ros.errors import ConfigFileError, SavaError
+from sava_ros.files import read_yaml
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.messages import qos_profile
 from sava_ros.nodes.params import declare_dataclass_parameters, error_line, read_dataclass_parameters
@@ -553,6 +555,14 @@ def enable_stack_dumps() -> None:
 NodeFactory = Callable[[list[str] | None], Node]
 
 
+def check_params_files(argv: Sequence[str]) -> None:
+    """Read every ``--params-file`` of ``argv`` through the project's bounded YAML loader first: rcl
+    parses it with neither a size limit nor an alias limit (``/dev/zero``, an alias bomb)."""
+    for flag, path in itertools.pairwise(argv):
+        if flag == "--params-file":
+            read_yaml(path, what="--params-file", error=ConfigFileError)
+
+
 def run_node(factory: NodeFactory, args: list[str] | None = None, *, name: str | None = None) -> int:
     """Run one node to completion; returns the process exit code (``sys.exit(run_node(PlantNode, args))``)."""
     return run_nodes([factory], args, name=name)
@@ -568,6 +578,11 @@ def run_nodes(factories: Sequence[NodeFactory], args: list[str] | None = None, *
     log_name = name or getattr(factories[0], "__name__", "sava_node")
     enable_stack_dumps()
     watcher = SignalWatcher()
+    try:
+        check_params_files(sys.argv if args is None else args)
+    except ConfigFileError as err:
+        print(f"[ERROR] [{log_name}]: {err}", file=sys.stderr)
+        return EXIT_SAVA_ERROR
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except _rclpy.RCLError as err:

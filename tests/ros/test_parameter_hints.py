@@ -4,6 +4,10 @@ defaults of their own section."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -12,6 +16,7 @@ from sava_ros.errors import ParameterError
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.params import declare_dataclass_parameters, error_line, read_dataclass_parameters
 from sava_ros.runconfig import RoadRunConfig
+from tests.reliability.test_careless_input import ALIAS_BOMB
 
 pytestmark = pytest.mark.ros
 
@@ -53,3 +58,21 @@ def test_the_fix_hint_names_the_parameter_the_user_types(rclpy_context: object) 
 
 def test_a_partial_override_keeps_the_defaults_of_its_section(rclpy_context: object) -> None:
     assert declared(rclpy_context, PlantParams, **{"sava_suspension.stroke": 0.0762}) == PlantParams()
+
+
+@pytest.mark.parametrize("hostile", ["bomb", "/dev/zero"])
+def test_a_hostile_params_file_is_refused_before_rcl_reads_it(tmp_path: Path, hostile: str) -> None:
+    """rcl reads a --params-file without a size or alias limit; the node reads it through the bounded
+    loader first (issue 15, class 4)."""
+    path = tmp_path / "bomb.yaml"
+    path.write_text(ALIAS_BOMB)
+    target = str(path) if hostile == "bomb" else hostile
+    proc = subprocess.run(
+        [sys.executable, "-m", "sava_ros.nodes.road", "--ros-args", "--params-file", target],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    (line,) = proc.stderr.strip().splitlines()
+    assert line.startswith("[ERROR] [RoadNode]: ") and ("alias" in line or "larger than 4 MiB" in line)

@@ -31,6 +31,7 @@ from hypothesis import strategies as st
 from sava_ros.bag import info, open_bag
 from sava_ros.contract import VALVE_ENTRIES, JointArrays
 from sava_ros.errors import BagError, ConfigFileError, ParameterError, RoadError
+from sava_ros.files import shorten
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams, load_params, save_params, to_dict
 from sava_ros.road.measured import CsvRoad, read_profile_csv
@@ -273,7 +274,7 @@ def csv_property(tmp_path: Path, text: str, raw: bool, junk: bytes) -> None:
             lineno = int(match.group(1))
             assert 1 <= lineno <= len(lines), message
             if " in " in message.split(";")[0]:  # a row quoted in the message is the row at that line
-                assert repr(lines[lineno - 1].strip()) in message, (message, lines[lineno - 1])
+                assert shorten(lines[lineno - 1].strip()) in message, (message, lines[lineno - 1])
         return
     assert len(dist) >= 2 and len(dist) == len(height)
     assert np.all(np.isfinite(dist)) and np.all(np.isfinite(height)) and np.all(np.diff(dist) > 0)
@@ -404,8 +405,9 @@ def test_yaml_param_loader_gives_params_or_a_clear_error(tmp_path: Path) -> None
 
 PARTIAL_EXAMPLES = 300
 HOSTILE_YAML_EXAMPLES = 100
-#: A refused file must not even start to expand: far below what one expanded bomb level would take.
-HOSTILE_PEAK_BYTES = 16 * 2**20
+#: Python memory one hostile file may take [bytes]: a document just under the node limit builds ~18 MiB of
+#: objects; an expanded bomb takes gigabytes.
+HOSTILE_PEAK_BYTES = 64 * 2**20
 #: No loader may take this long on a hostile file [s]: they answer in milliseconds (under 0.5 s with
 #: tracemalloc on), a bomb took minutes; generous for a loaded CI machine.
 HOSTILE_TIMEOUT_S = 20.0

@@ -581,7 +581,7 @@ def run_nodes(factories: Sequence[NodeFactory], args: list[str] | None = None, *
     try:
         check_params_files(sys.argv if args is None else args)
     except ConfigFileError as err:
-        print(f"[ERROR] [{log_name}]: {err}", file=sys.stderr)
+        print(f"[ERROR] [{log_name}]: {err}; fix the --ros-args and restart the node", file=sys.stderr)
         return EXIT_SAVA_ERROR
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

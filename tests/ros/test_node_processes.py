@@ -164,7 +164,11 @@ def test_bad_parameter_exits_2_with_one_clear_line(override: dict, field: str) -
 
 @pytest.mark.parametrize(
     ("content", "reason"),
-    [(None, "Error opening YAML file"), ("/**:\n  ros__parameters:\n    vehicle: [1\n", "Couldn't parse params file")],
+    # the node reads each --params-file through the project's bounded loader before rcl does (issue 15)
+    [
+        (None, "cannot read --params-file: not found"),
+        ("/**:\n  ros__parameters:\n    vehicle: [1\n", "is not valid YAML"),
+    ],
 )
 def test_unreadable_params_file_exits_2_with_one_line(tmp_path, content, reason) -> None:
     path = tmp_path / "params.yaml"

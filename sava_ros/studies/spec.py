@@ -26,13 +26,17 @@ import numpy as np
 
 from sava_ros.control.base import parse_case
 from sava_ros.control.registry import CONTROLLERS, make_controller
-from sava_ros.errors import SavaError, StudyError
-from sava_ros.files import read_yaml
+from sava_ros.errors import ParameterError, SavaError, StudyError
+from sava_ros.files import read_yaml, shorten
 from sava_ros.models.layout import ModelKind
-from sava_ros.models.params import PlantParams, SavaParams, from_dict, to_dict
+from sava_ros.models.params import PlantParams, SavaParams, check_range, from_dict, to_dict
 from sava_ros.road import make_road
+from sava_ros.runconfig import PlantRunConfig
 
 #: Axes that choose the run rather than a plant parameter.
+#: The field whose range a sweep's ``base.duration`` takes (the plant's run duration).
+_DURATION = next(f for f in dataclasses.fields(PlantRunConfig) if f.name == "duration")
+
 RUN_AXES: tuple[str, ...] = ("model", "controller", "case", "road", "speed_kmh", "seed")
 #: Prefix of an axis that sets the same field of both SAVAs (``sava.A_vmin_ratio``).
 BOTH_SAVAS = "sava."
@@ -296,8 +300,12 @@ def _parse_base(data: Any) -> Base:
     m = _mapping(data or {}, "base", BASE_KEYS)
     run = {k: _value(k, m[k], f"base.{k}") for k in RUN_AXES if k in m}
     duration = m.get("duration", Base.duration)
-    if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0 < duration < math.inf:
-        raise StudyError(f"base.duration: must be a number of seconds > 0, got {duration!r}")
+    if isinstance(duration, bool) or not isinstance(duration, int | float):
+        raise StudyError(f"base.duration: must be a number of seconds, got {shorten(duration)}")
+    try:  # the range of a run's duration, as sava simulate and the plant take it
+        check_range("base.duration", float(duration), _DURATION.metadata)
+    except ParameterError as err:
+        raise StudyError(str(err)) from err
     fixed = m.get("parameters") or {}
     if not isinstance(fixed, Mapping):
         raise StudyError("base.parameters: expected a mapping of dotted parameter names to values")

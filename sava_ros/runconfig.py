@@ -16,6 +16,7 @@ from enum import Enum
 from sava_ros.contract import CHANNELS, STATE, STATE_ESTIMATE, Mode
 from sava_ros.errors import ParameterError
 from sava_ros.estimation.kalman import EstimatorParams
+from sava_ros.files import shorten
 from sava_ros.models.params import Validated, check_range, param_field, range_text
 from sava_ros.timebase import MAX_CLOCK_HZ, MAX_PLAYBACK_RATE
 
@@ -182,9 +183,11 @@ class ControllerRunConfig(NodeRunConfig):
 
     def _check(self) -> None:
         if self.trigger not in ("state", "timer"):
-            raise ParameterError("trigger", f"must be 'state' or 'timer', got {self.trigger!r}")
+            raise ParameterError("trigger", f"must be 'state' or 'timer', got {shorten(self.trigger)}")
         if self.state_topic not in STATE_TOPICS:
-            raise ParameterError("state_topic", f"must be one of {', '.join(STATE_TOPICS)}, got {self.state_topic!r}")
+            raise ParameterError(
+                "state_topic", f"must be one of {', '.join(STATE_TOPICS)}, got {shorten(self.state_topic)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -254,7 +257,7 @@ class RecorderRunConfig(NodeRunConfig):
         if not self.path:
             raise ParameterError("path", "the recorder needs a bag directory: -p path:=bags/NAME")
         if self.compression not in ("zstd", "lz4", "none"):
-            raise ParameterError("compression", f"must be zstd, lz4 or none, got {self.compression!r}")
+            raise ParameterError("compression", f"must be zstd, lz4 or none, got {shorten(self.compression)}")
         for name in ("regex", "exclude"):
             try:
                 re.compile(getattr(self, name))
@@ -348,7 +351,7 @@ class EstimatorRunConfig(NodeRunConfig):
 
     def _check(self) -> None:
         if self.sample_clock not in ("count", "stamp"):
-            raise ParameterError("sample_clock", f"must be 'count' or 'stamp', got {self.sample_clock!r}")
+            raise ParameterError("sample_clock", f"must be 'count' or 'stamp', got {shorten(self.sample_clock)}")
         unknown = [c for c in self.channels if c not in CHANNELS or c.startswith("area_")]
         if unknown:
             measured = [c for c in CHANNELS if not c.startswith("area_")]

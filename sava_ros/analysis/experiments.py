@@ -17,6 +17,7 @@ from sava_ros.analysis.paper import Road
 from sava_ros.control.base import Case
 from sava_ros.control.registry import CONTROLLERS, make_controller
 from sava_ros.errors import ParameterError
+from sava_ros.files import shorten
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams
 from sava_ros.road import make_road
@@ -55,7 +56,7 @@ class ExperimentConfig:
     def __post_init__(self) -> None:
         for name in ("swell_duration", "noise_duration"):
             if not getattr(self, name) > 0:
-                raise ParameterError(name, f"must be > 0 s, got {getattr(self, name)!r}")
+                raise ParameterError(name, f"must be > 0 s, got {shorten(getattr(self, name))}")
         if self.swell_duration < self.metrics.window[1]:
             raise ParameterError("swell_duration", f"must cover the swell window {self.metrics.window} s")
         unknown = [c for c in self.controllers if c not in CONTROLLERS]

@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from sava_ros.errors import ParameterError
+from sava_ros.files import shorten
 
 FloatArray = NDArray[np.float64]
 Poly = tuple[list[float], list[float]]  # (numerator, denominator) in s, highest power first
@@ -64,7 +65,7 @@ class Weighting:
         for field in ("f1", "f2", "f3", "f4", "f5", "f6", "q4", "q5", "q6", "gain"):
             value = getattr(self, field)
             if not value > 0:
-                raise ParameterError(field, f"must be > 0 (inf for an absent section), got {value!r}")
+                raise ParameterError(field, f"must be > 0 (inf for an absent section), got {shorten(value)}")
 
     @property
     def has_step(self) -> bool:
@@ -130,7 +131,7 @@ def digital_sos(fs: float, weighting: str | Weighting = "Wk") -> FloatArray:
     """
     w = get_weighting(weighting)
     if not (math.isfinite(fs) and fs > 2.0 * w.f2):
-        raise ParameterError("fs", f"must exceed 2 * f2 = {2 * w.f2:g} Hz for {w.name}, got {fs!r}")
+        raise ParameterError("fs", f"must exceed 2 * f2 = {2 * w.f2:g} Hz for {w.name}, got {shorten(fs)}")
 
     def prewarped(f: float) -> float:
         return 2.0 * fs * math.tan(math.pi * f / fs) if math.isfinite(f) else math.inf

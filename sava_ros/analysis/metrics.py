@@ -30,6 +30,7 @@ from sava_ros.analysis.paper import Kind, TableSpec
 from sava_ros.analysis.spectra import PeakRms, band_peak_rms, h1_estimate, percent_reduction, time_peak_rms
 from sava_ros.control.base import Case
 from sava_ros.errors import ParameterError
+from sava_ros.files import shorten
 from sava_ros.models import sava as hyd
 from sava_ros.sim.result import SimResult
 
@@ -56,11 +57,11 @@ class MetricSettings:
     def __post_init__(self) -> None:
         lo, hi = self.band
         if not 0 < lo < hi:
-            raise ParameterError("band", f"must satisfy 0 < f_lo < f_hi [Hz], got {self.band!r}")
+            raise ParameterError("band", f"must satisfy 0 < f_lo < f_hi [Hz], got {shorten(self.band)}")
         if not self.resolution_hz > 0:
-            raise ParameterError("resolution_hz", f"must be > 0 Hz, got {self.resolution_hz!r}")
+            raise ParameterError("resolution_hz", f"must be > 0 Hz, got {shorten(self.resolution_hz)}")
         if not 0 <= self.window[0] < self.window[1]:
-            raise ParameterError("window", f"must satisfy 0 <= t0 < t1 [s], got {self.window!r}")
+            raise ParameterError("window", f"must satisfy 0 <= t0 < t1 [s], got {shorten(self.window)}")
 
 
 @dataclass(frozen=True)

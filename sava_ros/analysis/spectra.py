@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from sava_ros.errors import ParameterError
+from sava_ros.files import shorten
 
 FloatArray = NDArray[np.float64]
 
@@ -41,7 +42,7 @@ def _signals(x: ArrayLike, y: ArrayLike, nperseg: int) -> tuple[FloatArray, Floa
     if xa.ndim != 1 or xa.shape != ya.shape:
         raise ParameterError("x", f"x and y must be 1-D arrays of equal length, got {xa.shape} and {ya.shape}")
     if not (isinstance(nperseg, int) and 8 <= nperseg <= xa.size):
-        raise ParameterError("nperseg", f"must be an integer in [8, len(x) = {xa.size}], got {nperseg!r}")
+        raise ParameterError("nperseg", f"must be an integer in [8, len(x) = {xa.size}], got {shorten(nperseg)}")
     if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(ya))):
         raise ParameterError("x", "x and y must be finite")
     return xa, ya
@@ -103,7 +104,7 @@ def percent_reduction(case_value: float, baseline_value: float) -> float:
     Positive when the case is better (smaller) than the baseline, as in the paper's tables.
     """
     if not (math.isfinite(baseline_value) and baseline_value > 0):
-        raise ParameterError("baseline_value", f"must be finite and > 0, got {baseline_value!r}")
+        raise ParameterError("baseline_value", f"must be finite and > 0, got {shorten(baseline_value)}")
     if not math.isfinite(case_value):
-        raise ParameterError("case_value", f"must be finite, got {case_value!r}")
+        raise ParameterError("case_value", f"must be finite, got {shorten(case_value)}")
     return 100.0 * (1.0 - case_value / baseline_value)

@@ -15,6 +15,7 @@ from sava_ros.errors import SavaError
 from sava_ros.estimation.kalman import KalmanEstimator
 from sava_ros.estimation.model import MEASURED
 from sava_ros.estimation.sensors import SensorModel
+from sava_ros.files import shorten
 from sava_ros.models.layout import ModelKind
 from sava_ros.models.params import PlantParams, load_params
 from sava_ros.road import make_road, road_specs
@@ -110,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         )
     out: Path = args.out
     if out.suffix not in (".csv", ".npz"):
-        raise SavaError(f"--out must end in .csv or .npz, got {out.name!r}")
+        raise SavaError(f"--out must end in .csv or .npz, got {shorten(out.name)}")
     if not out.parent.exists():
         raise SavaError(f"output directory {out.parent} does not exist; create it first")
     result.to_npz(out) if out.suffix == ".npz" else result.to_csv(out)

@@ -14,6 +14,7 @@ import numpy as np
 from sava_ros.control import laws as L
 from sava_ros.control.base import Case, LawController
 from sava_ros.errors import ControlError
+from sava_ros.files import shorten
 from sava_ros.models.params import PlantParams
 from sava_ros.models.sava import supported_body
 
@@ -47,7 +48,7 @@ class ClippedSkyhook(LawController):
     ) -> None:
         gains = [2.0 * 2.0 * math.sqrt(m * k) for m, k in supported_body(params)] if c_sky is None else list(c_sky)
         if len(gains) != 2 or not all(math.isfinite(c) and c > 0 for c in gains):
-            raise ControlError(f"c_sky must be two positive damping values [N s/m], got {c_sky!r}")
+            raise ControlError(f"c_sky must be two positive damping values [N s/m], got {shorten(c_sky)}")
         self.c_sky = (float(gains[0]), float(gains[1]))
         super().__init__(params, case)
 

@@ -35,6 +35,7 @@ from enum import StrEnum
 import numpy as np
 
 from sava_ros.errors import ParameterError, SavaError
+from sava_ros.files import shorten
 from sava_ros.hardware import protocol as P
 from sava_ros.hardware.base import CHANNELS
 from sava_ros.hardware.errors import ProtocolError
@@ -89,7 +90,7 @@ class FakeDevice:
             ("silent_after", silent_after, 0),
         ):
             if not value >= low:
-                raise ParameterError(name, f"must be >= {low}, got {value!r}")
+                raise ParameterError(name, f"must be >= {low}, got {shorten(value)}")
         self.fd = fd
         self.mode = FaultMode(mode)
         self.params = PlantParams() if params is None else params

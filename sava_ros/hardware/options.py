@@ -14,6 +14,7 @@ from typing import Any
 
 from sava_ros.errors import ParameterError
 from sava_ros.estimation.sensors import SensorParams
+from sava_ros.files import shorten
 from sava_ros.hardware.base import CHANNELS
 from sava_ros.models.params import Validated, param_field
 
@@ -115,7 +116,7 @@ class SimOptions(Validated):
     def _check(self) -> None:
         if self.sensor_model not in SENSOR_MODELS:
             raise ParameterError(
-                "sensor_model", f"must be one of {', '.join(SENSOR_MODELS)}, got {self.sensor_model!r}"
+                "sensor_model", f"must be one of {', '.join(SENSOR_MODELS)}, got {shorten(self.sensor_model)}"
             )
         if self.noise_std and len(self.noise_std) != len(CHANNELS):
             raise ParameterError(

@@ -21,6 +21,7 @@ import numpy as np
 from sava_ros.contract import ns_from_s
 from sava_ros.errors import ParameterError
 from sava_ros.estimation.sensors import SensorModel, ideal_channels
+from sava_ros.files import shorten
 from sava_ros.hardware.base import CHANNELS, BackendBase, Fault, Sample
 from sava_ros.hardware.errors import HardwareError
 from sava_ros.hardware.options import SENSOR_MODELS, SimOptions
@@ -61,10 +62,12 @@ class SimBackend(BackendBase):
             if name not in CHANNELS:
                 raise ParameterError(f"noise.{name}", f"unknown channel; valid: {', '.join(CHANNELS)}")
             if not (np.isfinite(std) and std >= 0):
-                raise ParameterError(f"noise.{name}", f"must be a finite standard deviation >= 0, got {std!r}")
+                raise ParameterError(f"noise.{name}", f"must be a finite standard deviation >= 0, got {shorten(std)}")
             self._noise_std[CHANNELS.index(name)] = std
         if sensor_model not in SENSOR_MODELS:
-            raise ParameterError("sensor_model", f"must be one of {', '.join(SENSOR_MODELS)}, got {sensor_model!r}")
+            raise ParameterError(
+                "sensor_model", f"must be one of {', '.join(SENSOR_MODELS)}, got {shorten(sensor_model)}"
+            )
         sensors = dataclasses.replace(SENSOR_MODELS[sensor_model], valve_feedback=valve_feedback)
         self.sensors = SensorModel(self.params, sensors, seed=seed, extra_noise=self._noise_std)
         self._x0 = x0

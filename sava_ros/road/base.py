@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sava_ros.errors import ParameterError
+from sava_ros.files import shorten
 
 FloatArray = NDArray[np.float64]
 
@@ -51,13 +52,13 @@ def as_times(t: ArrayLike) -> FloatArray:
 def check_positive(field: str, value: float) -> None:
     """Raise :class:`ParameterError` unless ``value`` is a finite number > 0."""
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ParameterError(field, f"must be a finite number > 0, got {value!r}")
+        raise ParameterError(field, f"must be a finite number > 0, got {shorten(value)}")
 
 
 def check_non_negative(field: str, value: float) -> None:
     """Raise :class:`ParameterError` unless ``value`` is a finite number >= 0."""
     if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-        raise ParameterError(field, f"must be a finite number >= 0, got {value!r}")
+        raise ParameterError(field, f"must be a finite number >= 0, got {shorten(value)}")
 
 
 class GriddedRoad:

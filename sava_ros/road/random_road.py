@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 from scipy import integrate, signal
 
 from sava_ros.errors import ParameterError
+from sava_ros.files import shorten
 from sava_ros.road.base import (
     PAPER_SPEED,
     FloatArray,
@@ -55,7 +56,7 @@ def iso8608_velocity_psd(road_class: str, speed: float) -> float:
     G_v = (2 pi n0)^2 G_d(n0) V, valid for waviness w = 2 (see the module docstring).
     """
     if road_class not in ISO8608_GD_N0:
-        raise ParameterError("road_class", f"must be one of {', '.join(ISO8608_GD_N0)}, got {road_class!r}")
+        raise ParameterError("road_class", f"must be one of {', '.join(ISO8608_GD_N0)}, got {shorten(road_class)}")
     check_positive("speed", speed)
     return (2.0 * math.pi * ISO8608_N0) ** 2 * ISO8608_GD_N0[road_class] * speed
 
@@ -97,16 +98,16 @@ class WhiteNoiseRoad(GriddedRoad):
         check_positive("fs", self.fs)
         check_positive("f_low", self.f_low)
         if not (isinstance(self.order, int) and 1 <= self.order <= 10):
-            raise ParameterError("order", f"must be an integer in 1..10, got {self.order!r}")
+            raise ParameterError("order", f"must be an integer in 1..10, got {shorten(self.order)}")
         f_max = 0.5 * self.fs / _edge_factor(self.order)
         if not (math.isfinite(self.f_high) and self.f_low < self.f_high < f_max):
             raise ParameterError(
                 "f_high",
                 f"must lie in (f_low, {f_max:.4g}) Hz (below fs/2 with room for the roll-off), "
-                f"got {self.f_high!r}; raise fs or lower f_high",
+                f"got {shorten(self.f_high)}; raise fs or lower f_high",
             )
         if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise ParameterError("seed", f"must be an integer >= 0, got {self.seed!r}")
+            raise ParameterError("seed", f"must be an integer >= 0, got {shorten(self.seed)}")
         check_non_negative("ramp", self.ramp)
         if 2.0 * self.ramp > self.duration:
             raise ParameterError("ramp", f"fade-in plus fade-out ({2 * self.ramp} s) exceeds duration")
@@ -226,7 +227,7 @@ class ISO8608Road:
             raise ParameterError(
                 "n_max",
                 f"must lie in (n_min, {n_top:.4g}) cycles/m at {self.speed:.4g} m/s and fs = {self.fs:g} Hz, "
-                f"got {self.n_max!r}; raise fs or lower n_max",
+                f"got {shorten(self.n_max)}; raise fs or lower n_max",
             )
         white = WhiteNoiseRoad(
             duration=self.duration,

@@ -14,6 +14,7 @@ from functools import partial
 from typing import Any
 
 from sava_ros.errors import RoadError
+from sava_ros.files import shorten
 from sava_ros.road.base import RoadProfile
 from sava_ros.road.measured import CsvRoad
 from sava_ros.road.random_road import ISO8608_GD_N0, ISO8608Road, WhiteNoiseRoad
@@ -78,9 +79,9 @@ def make_road(spec: str, *, speed_kmh: float = 50.0, duration: float, seed: int 
     """
     speed_ok = isinstance(speed_kmh, int | float) and math.isfinite(speed_kmh)
     if not (speed_ok and 0 < speed_kmh <= MAX_SPEED_KMH):
-        raise RoadError(f"speed_kmh must be in (0, {MAX_SPEED_KMH:g}] km/h, got {speed_kmh!r}")
+        raise RoadError(f"speed_kmh must be in (0, {MAX_SPEED_KMH:g}] km/h, got {shorten(speed_kmh)}")
     if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
-        raise RoadError(f"duration must be a finite number of seconds > 0, got {duration!r}")
+        raise RoadError(f"duration must be a finite number of seconds > 0, got {shorten(duration)}")
     name, sep, path = spec.partition(":")
     if sep:
         if name != "csv" or not path:

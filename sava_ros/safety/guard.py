@@ -25,6 +25,7 @@ import numpy as np
 
 from sava_ros.contract import VALVE_ENTRIES, JointArrays, unpack_command
 from sava_ros.errors import CommandRejectedError, ParameterError
+from sava_ros.files import shorten
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
 from sava_ros.plant.step import validate_command
@@ -74,7 +75,7 @@ class CommandGuard:
         self, params: PlantParams, *, command_timeout: float, failsafe_areas: Sequence[float] | None = None
     ) -> None:
         if not command_timeout > 0:
-            raise ParameterError("command_timeout", f"must be > 0 s, got {command_timeout!r}")
+            raise ParameterError("command_timeout", f"must be > 0 s, got {shorten(command_timeout)}")
         self.params = params
         self.command_timeout = float(command_timeout)
         fs = hyd.passive_areas(params) if failsafe_areas is None else failsafe_areas

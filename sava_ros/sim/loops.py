@@ -25,6 +25,7 @@ import numpy as np
 from sava_ros.contract import JointArrays, Mode, StateWriter, ns_from_s, pack_state, s_from_ns
 from sava_ros.control.base import Controller
 from sava_ros.errors import ControlError, ParameterError
+from sava_ros.files import shorten
 from sava_ros.models.layout import StateLayout, layout_for
 from sava_ros.models.params import PlantParams
 from sava_ros.plant.step import Plant
@@ -61,7 +62,7 @@ class PlantLoop:
         x0: np.ndarray | None = None,
     ) -> None:
         if not road_timeout > 0:
-            raise ParameterError("road_timeout", f"must be > 0 s, got {road_timeout!r}")
+            raise ParameterError("road_timeout", f"must be > 0 s, got {shorten(road_timeout)}")
         self.road_timeout = road_timeout
         self.mode = Mode(mode)
         self.params = params
@@ -301,7 +302,7 @@ class ControllerLoop:
 
     def __init__(self, controller: Controller, layout: StateLayout, *, max_state_age: float) -> None:
         if not max_state_age > 0:
-            raise ParameterError("max_state_age", f"must be > 0 s, got {max_state_age!r}")
+            raise ParameterError("max_state_age", f"must be > 0 s, got {shorten(max_state_age)}")
         self.controller = controller
         self.layout = layout
         self.max_state_age = max_state_age

@@ -102,18 +102,18 @@ def _value(name: str, value: Any, where: str) -> Any:
         raise StudyError(f"{where}: {name} is not a sweepable parameter")
     if isinstance(default, Enum | str):
         if not isinstance(value, str | int) or isinstance(value, bool):
-            raise StudyError(f"{where}: {name} must be a name, got {value!r}")
+            raise StudyError(f"{where}: {name} must be a name, got {shorten(value)}")
         return str(value)
     if isinstance(value, str):
         try:
             value = float(value)
         except ValueError:
-            raise StudyError(f"{where}: {name} must be a number, got {value!r}") from None
+            raise StudyError(f"{where}: {name} must be a number, got {shorten(value)}") from None
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise StudyError(f"{where}: {name} must be a finite number, got {value!r}")
+        raise StudyError(f"{where}: {name} must be a finite number, got {shorten(value)}")
     if isinstance(default, int):
         if value != int(value):
-            raise StudyError(f"{where}: {name} must be an integer, got {value!r}")
+            raise StudyError(f"{where}: {name} must be an integer, got {shorten(value)}")
         return int(value)
     return float(value)
 
@@ -253,7 +253,7 @@ def _mapping(value: Any, where: str, keys: Sequence[str]) -> Mapping[str, Any]:
 
 def _int(value: Any, where: str, *, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise StudyError(f"{where}: must be an integer >= {low}, got {value!r}")
+        raise StudyError(f"{where}: must be an integer >= {low}, got {shorten(value)}")
     return value
 
 
@@ -268,7 +268,7 @@ def _parse_axis(name: Any, spec: Any, design: str) -> Axis:
             raise StudyError(f"{where}: a value appears twice in {list(spec)}")
         return Axis(name, values=values)
     if not isinstance(spec, Mapping):
-        raise StudyError(f"{where}: give a list of values or a range {{min: ..., max: ...}}, got {spec!r}")
+        raise StudyError(f"{where}: give a list of values or a range {{min: ..., max: ...}}, got {shorten(spec)}")
     m = _mapping(spec, where, ("min", "max", "num", "log"))
     if "min" not in m or "max" not in m:
         raise StudyError(f"{where}: a range needs both min and max")
@@ -277,11 +277,11 @@ def _parse_axis(name: Any, spec: Any, design: str) -> Axis:
     low, high = _value(name, m["min"], where), _value(name, m["max"], where)
     log = m.get("log", False)
     if not isinstance(log, bool):
-        raise StudyError(f"{where}: log must be true or false, got {log!r}")
+        raise StudyError(f"{where}: log must be true or false, got {shorten(log)}")
     if not low < high:
         raise StudyError(f"{where}: min must be < max, got min {low!r}, max {high!r}")
     if log and low <= 0:
-        raise StudyError(f"{where}: a log range needs min > 0, got {low!r}")
+        raise StudyError(f"{where}: a log range needs min > 0, got {shorten(low)}")
     if design == "grid":
         if "num" not in m:
             raise StudyError(f"{where}: a grid axis needs a list of values or a range with num (levels)")
@@ -322,7 +322,7 @@ def parse_spec(data: Any) -> SweepSpec:
     m = _mapping(data, "spec", TOP_KEYS)
     design = m.get("design", "grid")
     if design not in DESIGNS:
-        raise StudyError(f"design: must be one of {', '.join(DESIGNS)}, got {design!r}")
+        raise StudyError(f"design: must be one of {', '.join(DESIGNS)}, got {shorten(design)}")
     axes_data = m.get("axes")
     if not isinstance(axes_data, Mapping) or not axes_data:
         raise StudyError("axes: give at least one axis (a mapping of parameter name to values or range)")
@@ -342,7 +342,7 @@ def parse_spec(data: Any) -> SweepSpec:
     report = _mapping(m.get("report") or {}, "report", ("metric",))
     metric = report.get("metric", "wk_rms")
     if metric not in REPORT_METRICS:
-        raise StudyError(f"report.metric: must be one of {', '.join(REPORT_METRICS)}, got {metric!r}")
+        raise StudyError(f"report.metric: must be one of {', '.join(REPORT_METRICS)}, got {shorten(metric)}")
     spec = SweepSpec(
         base=_parse_base(m.get("base")),
         axes=axes,
@@ -379,7 +379,9 @@ def check_points(points: Sequence[RunPoint]) -> None:
             raise StudyError(f"point {pt.index} ({what}): seed must be >= 0")
         try:
             if pt.model not in {m.value for m in ModelKind}:
-                raise StudyError(f"model must be one of {', '.join(m.value for m in ModelKind)}, got {pt.model!r}")
+                raise StudyError(
+                    f"model must be one of {', '.join(m.value for m in ModelKind)}, got {shorten(pt.model)}"
+                )
             if pt.controller not in CONTROLLERS:
                 raise StudyError(f"unknown controller {pt.controller!r}; choose one of {', '.join(CONTROLLERS)}")
             key = (pt.model, pt.parameters)

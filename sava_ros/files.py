@@ -4,9 +4,8 @@ Every file the project reads on a user's word (parameter and sweep YAML, gains, 
 metadata.yaml) goes through :func:`read_text` and, for YAML, :func:`load_yaml`: a read stops one byte past
 its limit (``/dev/zero`` or a multi-GB file fails at once instead of filling memory), and YAML aliases are
 refused before anything is built (an alias "billion laughs" bomb of a few hundred bytes expands to
-gigabytes), with a
-cap on the number of nodes as well. Errors are one line and quote values through :func:`shorten`, so a
-message never embeds an unbounded value.
+gigabytes), with a cap on the number of nodes as well. Errors are one line and quote values through
+:func:`shorten`, so a message never embeds an unbounded value.
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path, PurePosixPath
 
 from sava_ros.errors import SavaError
+from sava_ros.files import quote
 
 
 class UnsafePathError(SavaError, ValueError):
@@ -25,35 +26,6 @@ class UnsafePathError(SavaError, ValueError):
 
 class OutputPathError(SavaError, OSError):
     """An output path cannot be written: a file where a directory is needed, read-only, no parent..."""
-
-
-#: Longest name or path quoted in a message (a hostile file or peer may send a megabyte of name).
-QUOTE_LIMIT = 200
-#: Longest line the package prints or logs (an error, a warning, a node's log line).
-LINE_LIMIT = 1000
-
-
-def shorten(text: str, limit: int = QUOTE_LIMIT) -> str:
-    """``text`` cut to ``limit`` characters with a count of the rest: safe to log or print."""
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit]}... ({len(text) - limit} more characters)"
-
-
-#: Control and line-breaking characters, shown escaped: a name must not start a forged line of its own.
-_ESCAPES = {
-    c: f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}" for c in (*range(0x20), 0x7F, 0x85, 0x2028, 0x2029) if c != 0x09
-} | {0x0A: "\\n", 0x0D: "\\r"}
-
-
-def one_line(text: str, limit: int = LINE_LIMIT) -> str:
-    """``text`` as one bounded line: line breaks and control characters escaped, then shortened."""
-    return shorten(shorten(text, limit).translate(_ESCAPES), limit)
-
-
-def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
-    """``repr(value)``, shortened (see :func:`shorten`): a name from traffic or a file, quoted."""
-    return shorten(repr(value), limit)
 
 
 def confined(base: Path, relative: object, *, what: str) -> Path:

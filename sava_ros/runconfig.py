@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -15,7 +16,9 @@ from enum import Enum
 from sava_ros.contract import ALL_TOPICS, CHANNELS, STATE, STATE_ESTIMATE, TOPICS_BY_NAME, Mode
 from sava_ros.errors import ParameterError
 from sava_ros.estimation.kalman import EstimatorParams
-from sava_ros.models.params import Validated, param_field
+from sava_ros.files import quote
+from sava_ros.models.params import Validated, check_range, param_field, range_text
+from sava_ros.timebase import MAX_CLOCK_HZ, MAX_PLAYBACK_RATE
 
 #: The contract topics with the full-state layout a controller can take its state from.
 STATE_TOPICS: tuple[str, ...] = (STATE.name, STATE_ESTIMATE.name)
@@ -180,9 +183,11 @@ class ControllerRunConfig(NodeRunConfig):
 
     def _check(self) -> None:
         if self.trigger not in ("state", "timer"):
-            raise ParameterError("trigger", f"must be 'state' or 'timer', got {self.trigger!r}")
+            raise ParameterError("trigger", f"must be 'state' or 'timer', got {quote(self.trigger)}")
         if self.state_topic not in STATE_TOPICS:
-            raise ParameterError("state_topic", f"must be one of {', '.join(STATE_TOPICS)}, got {self.state_topic!r}")
+            raise ParameterError(
+                "state_topic", f"must be one of {', '.join(STATE_TOPICS)}, got {quote(self.state_topic)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -252,7 +257,7 @@ class RecorderRunConfig(NodeRunConfig):
         if not self.path:
             raise ParameterError("path", "the recorder needs a bag directory: -p path:=bags/NAME")
         if self.compression not in ("zstd", "lz4", "none"):
-            raise ParameterError("compression", f"must be zstd, lz4 or none, got {self.compression!r}")
+            raise ParameterError("compression", f"must be zstd, lz4 or none, got {quote(self.compression)}")
         for name in ("regex", "exclude"):
             try:
                 re.compile(getattr(self, name))
@@ -347,7 +352,7 @@ class EstimatorRunConfig(NodeRunConfig):
 
     def _check(self) -> None:
         if self.sample_clock not in ("count", "stamp"):
-            raise ParameterError("sample_clock", f"must be 'count' or 'stamp', got {self.sample_clock!r}")
+            raise ParameterError("sample_clock", f"must be 'count' or 'stamp', got {quote(self.sample_clock)}")
         unknown = [c for c in self.channels if c not in CHANNELS or c.startswith("area_")]
         if unknown:
             measured = [c for c in CHANNELS if not c.startswith("area_")]
@@ -410,6 +415,33 @@ class FoxgloveRunConfig(NodeRunConfig):
 
 
 @dataclass(frozen=True)
+class PlayOptions:
+    """What ``sava bag play`` takes (rosbag2's names where it has them); the ranges are the project's time
+    bounds (``sava_ros.timebase``), checked here and by the CLI's options before anything starts."""
+
+    rate: float = param_field(1.0, "-", "playback speed factor", gt=0.0, le=MAX_PLAYBACK_RATE, source="-")
+    """Playback speed factor; ``math.inf`` (internal callers only) plays as fast as the ``before_publish``
+    hook allows."""
+    loop: bool = False
+    topics: tuple[str, ...] = ()
+    """Only these topics (empty: all)."""
+    start_offset: float = param_field(0.0, "s", "skip this much log time from the bag's start", ge=0.0, source="-")
+    clock_hz: float = param_field(
+        0.0, "Hz", "publish /clock from bag time at this wall rate (0: no /clock)", ge=0.0, le=MAX_CLOCK_HZ, source="-"
+    )
+    wait_for_subscribers: int = param_field(
+        0, "-", "before playing, wait until every publisher has this many subscribers", ge=0, source="-"
+    )
+    wait_timeout: float = param_field(10.0, "s", "give up waiting for subscribers after this long", gt=0.0, source="-")
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.metadata and not (f.name == "rate" and value == math.inf):
+                check_range(f.name, float(value), f.metadata)
+
+
+@dataclass(frozen=True)
 class ParameterRow:
     """One ROS parameter as the docs and ``--help`` show it."""
 
@@ -420,27 +452,29 @@ class ParameterRow:
     doc: str
 
 
-def parameter_rows(cls: type, prefix: str = "") -> list[ParameterRow]:
-    """Every (nested, dotted) parameter a node declares from the dataclass ``cls``, with its default."""
+def parameter_rows(cls: type, prefix: str = "", defaults: object = None) -> list[ParameterRow]:
+    """Every (nested, dotted) parameter a node declares from the dataclass ``cls``, with its default: the
+    value ``defaults`` (an instance of ``cls``) holds, else the field's default. A nested section shows the
+    values of the instance its parent holds (``sava_suspension`` the suspension SAVA's, not a bare
+    ``SavaParams()``), as the nodes declare them."""
     out: list[ParameterRow] = []
     for f in dataclasses.fields(cls):
-        if f.default is not dataclasses.MISSING:
+        if defaults is not None:
+            value = getattr(defaults, f.name)
+        elif f.default is not dataclasses.MISSING:
             value = f.default
         elif f.default_factory is not dataclasses.MISSING:
             value = f.default_factory()
         else:
             value = None
         if dataclasses.is_dataclass(value):
-            out += parameter_rows(type(value), f"{prefix}{f.name}.")
+            out += parameter_rows(type(value), f"{prefix}{f.name}.", value)
             continue
         m = f.metadata
-        rng = ", ".join(
-            f"{word} {m[key]:g}"
-            for key, word in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
-            if m.get(key) is not None
-        )
         shown = value.value if isinstance(value, Enum) else value
-        out.append(ParameterRow(f"{prefix}{f.name}", shown, str(m.get("unit", "")), rng, str(m.get("doc", ""))))
+        out.append(
+            ParameterRow(f"{prefix}{f.name}", shown, str(m.get("unit", "")), range_text(m), str(m.get("doc", "")))
+        )
     return out
 
 

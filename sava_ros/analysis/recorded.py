@@ -65,10 +65,10 @@ from sava_ros.contract import (
 )
 from sava_ros.control.base import Case
 from sava_ros.errors import BagError, SavaError
+from sava_ros.files import one_line
 from sava_ros.models import sava as hyd
 from sava_ros.models.layout import ModelKind, layout_for
 from sava_ros.models.params import PlantParams, from_dict
-from sava_ros.paths import one_line
 from sava_ros.road import make_road
 from sava_ros.sim.loops import degraded_reason
 from sava_ros.sim.result import SimResult

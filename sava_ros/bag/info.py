@@ -14,7 +14,7 @@ from pathlib import Path
 from sava_ros.bag.metadata import METADATA_FILE, STORAGE_ID
 from sava_ros.bag.reader import BagProblem, TopicInfo, file_overview, open_bag, problems_error, scanned_topics
 from sava_ros.errors import BagError
-from sava_ros.paths import QUOTE_LIMIT, one_line
+from sava_ros.files import QUOTE_LIMIT, one_line
 from sava_ros.timebase import NS_PER_S
 
 

@@ -12,8 +12,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from sava_ros.cli.analyze import load_run, params_option
+from sava_ros.cli.options import field_type
 from sava_ros.control.registry import CONTROLLERS
-from sava_ros.paths import one_line
+from sava_ros.files import one_line
 from sava_ros.progress import echo, progress_bar
 
 if TYPE_CHECKING:
@@ -59,7 +60,8 @@ def _repair(args: argparse.Namespace) -> int:
 
 
 def _play(args: argparse.Namespace) -> int:
-    from sava_ros.nodes.player import PlayOptions, play_bag
+    from sava_ros.nodes.player import play_bag
+    from sava_ros.runconfig import PlayOptions
 
     options = PlayOptions(
         rate=args.rate,
@@ -162,15 +164,24 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the recorded QoS, like `ros2 bag play`. Ctrl-C stops.",
     )
     pp.add_argument("path", type=Path, help="bag directory or .mcap file")
-    pp.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    pp.add_argument(
+        "--rate",
+        type=field_type("sava_ros.runconfig:PlayOptions", "rate"),
+        default=1.0,
+        help="playback speed factor (default 1)",
+    )
     pp.add_argument("--loop", action="store_true", help="play again from the start at the end")
     pp.add_argument("--topics", nargs="+", metavar="T", help="play only these topics")
     pp.add_argument(
-        "--start-offset", type=float, default=0.0, metavar="S", help="start this many seconds into the bag (default 0)"
+        "--start-offset",
+        type=field_type("sava_ros.runconfig:PlayOptions", "start_offset"),
+        default=0.0,
+        metavar="S",
+        help="start this many seconds into the bag (default 0)",
     )
     pp.add_argument(
         "--clock",
-        type=float,
+        type=field_type("sava_ros.runconfig:PlayOptions", "clock_hz"),
         nargs="?",
         const=100.0,
         default=None,
@@ -179,14 +190,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     pp.add_argument(
         "--wait-for-subscribers",
-        type=int,
+        type=field_type("sava_ros.runconfig:PlayOptions", "wait_for_subscribers"),
         default=0,
         metavar="N",
         help="wait until every played topic has N subscribers before starting (default: do not wait)",
     )
     pp.add_argument(
         "--wait-timeout",
-        type=float,
+        type=field_type("sava_ros.runconfig:PlayOptions", "wait_timeout"),
         default=10.0,
         metavar="S",
         help="give up waiting for subscribers after S seconds (default 10)",
@@ -217,5 +228,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="start the real controller node in a private DDS domain and play the recorded states to it",
     )
-    pv.add_argument("--timeout", type=float, default=30.0, help="--ros: seconds to wait for the node (default 30)")
+    pv.add_argument(
+        "--timeout",
+        type=field_type("sava_ros.runconfig:PlayOptions", "wait_timeout"),
+        default=30.0,
+        help="--ros: seconds to wait for the node (default 30)",
+    )
     pv.set_defaults(func=_verify)

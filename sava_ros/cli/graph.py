@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from sava_ros.cli.options import field_type
 from sava_ros.cli.simulate import add_run_arguments, params_from_args
 from sava_ros.errors import SavaError
 from sava_ros.paths import new_output_dir
@@ -80,7 +81,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--command-timeout",
-        type=float,
+        type=field_type("sava_ros.runconfig:PlantRunConfig", "command_timeout"),
         default=None,
         help="plant watchdog [s] (default: the plant's command_timeout parameter, docs/node_parameters.md)",
     )

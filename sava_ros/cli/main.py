@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from sava_ros.errors import SavaError
-from sava_ros.paths import one_line
+from sava_ros.files import one_line
 
 #: Subcommand modules, in the order ``sava --help`` lists them. Add a line to add a command group.
 SUBCOMMAND_MODULES: tuple[str, ...] = (

@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from sava_ros.cli.options import field_type
 from sava_ros.control.case import Case
 from sava_ros.control.registry import CONTROLLERS
 from sava_ros.errors import SavaError
@@ -34,7 +35,12 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         help="lumped: TEST 1 occupant mass; iso: TEST 2 two-mass human (default lumped)",
     )
     p.add_argument("--road", default="swell", help=f"road profile: {', '.join(road_specs())} (default swell)")
-    p.add_argument("--speed-kmh", type=float, default=50.0, help="vehicle speed [km/h] (default 50)")
+    p.add_argument(
+        "--speed-kmh",
+        type=field_type("sava_ros.runconfig:RoadRunConfig", "speed_kmh"),
+        default=50.0,
+        help="vehicle speed [km/h] (default 50)",
+    )
     p.add_argument(
         "--case",
         default="both",
@@ -46,16 +52,31 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         default="lyapunov" if "lyapunov" in CONTROLLERS else "passive",
         help=f"controller: {', '.join(CONTROLLERS)}",
     )
-    p.add_argument("--duration", type=float, default=5.0, help="simulated time [s] (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="seed of random roads (default 0)")
+    p.add_argument(
+        "--duration",
+        type=field_type("sava_ros.runconfig:PlantRunConfig", "duration"),
+        default=5.0,
+        help="simulated time [s] (default 5)",
+    )
+    p.add_argument(
+        "--seed",
+        type=field_type("sava_ros.runconfig:RoadRunConfig", "seed"),
+        default=0,
+        help="seed of random roads (default 0)",
+    )
     p.add_argument("--params", type=Path, default=None, help="YAML file overriding plant parameters")
 
 
 def params_from_args(args: argparse.Namespace) -> PlantParams:
+    """The plant parameters of a run: the --params file merged onto the defaults of --model."""
     from sava_ros.models.params import PlantParams, load_params
 
-    base = load_params(args.params) if args.params else PlantParams()
-    return base.replace(model=ModelKind(args.model))
+    base = PlantParams.default(args.model)
+    if args.params:
+        base = load_params(args.params, base=base)
+    params = base.replace(model=ModelKind(args.model))
+    params.integration.periods(args.duration, name="--duration")  # at least one control period
+    return params
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -14,7 +14,7 @@ from typing import Any
 from rclpy.impl import rcutils_logger
 from rclpy.impl.rcutils_logger import RcutilsLogger
 
-from sava_ros.paths import LINE_LIMIT, one_line
+from sava_ros.files import LINE_LIMIT, one_line
 
 #: Longest log line a node emits [characters].
 MAX_LOG_CHARS = LINE_LIMIT

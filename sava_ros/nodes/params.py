@@ -25,6 +25,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from sava_ros.errors import ParameterError, SavaError
+from sava_ros.files import quote
+from sava_ros.models.params import range_text
 
 
 def error_line(err: SavaError) -> str:
@@ -167,7 +169,7 @@ def _descriptor(leaf: _Leaf, read_only: bool) -> ParameterDescriptor:
         read_only=bool(meta.get("read_only", read_only)),
     )
     if lo is not None or hi is not None:
-        constraints.append(f"range: [{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]")
+        constraints.append(f"range: {range_text(meta)}")
         if leaf.ros_type is Parameter.Type.DOUBLE:
             desc.floating_point_range = [
                 FloatingPointRange(
@@ -199,6 +201,21 @@ def _promote_integer_list(node: Node, leaf: _Leaf) -> None:
     ):
         values = [float(v) for v in override.value]
         node._parameter_overrides[leaf.name] = Parameter(leaf.name, Parameter.Type.DOUBLE_ARRAY, values)
+
+
+def _given(node: Node, name: str) -> Any:
+    """The value a ``-p``/``--params-file`` override gave ``name`` (rclpy keeps it only in the node)."""
+    override = getattr(node, "_parameter_overrides", {}).get(name)
+    return getattr(override, "value", None)
+
+
+def _type_hint(leaf: _Leaf, given: Any) -> str:
+    """What a value of the wrong type should have been, quoting (a truncation of) the given value."""
+    if leaf.ros_type is Parameter.Type.DOUBLE and isinstance(given, int) and not isinstance(given, bool):
+        return f"expects a floating-point value: write {given}.0, not {given}"
+    if leaf.ros_type in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER):
+        return f"expects a number ({_TYPE_WORDS[leaf.ros_type]}), got {quote(given)}"
+    return f"expects a {_TYPE_WORDS[leaf.ros_type]} value, got {quote(given)}"
 
 
 def declare_dataclass_parameters(
@@ -236,15 +253,13 @@ def declare_dataclass_parameters(
         try:
             node.declare_parameter(name, initial, _descriptor(leaf, read_only))
         except InvalidParameterTypeException as err:
-            hint = {
-                Parameter.Type.DOUBLE: " (write 5.0, not 5)",
-                Parameter.Type.DOUBLE_ARRAY: " (all whole numbers or all with a decimal point: rcl refuses "
-                "a list that mixes 0 and 0.5)",
-            }.get(leaf.ros_type, "")
-            raise ParameterError(name, f"expects a {_TYPE_WORDS[leaf.ros_type]} value{hint}") from err
+            hint = _type_hint(leaf, _given(node, name))
+            if leaf.ros_type is Parameter.Type.DOUBLE_ARRAY:
+                hint += " (all whole numbers or all with a decimal point: rcl refuses a list that mixes 0 and 0.5)"
+            raise ParameterError(name, hint) from err
         except InvalidParameterValueException as err:
-            meta = leaf.field.metadata
-            raise ParameterError(name, f"must lie in [{meta.get('min', '-inf')}, {meta.get('max', 'inf')}]") from err
+            given = _given(node, name)
+            raise ParameterError(name, f"must be {range_text(leaf.field.metadata)}, got {quote(given)}") from err
         names.append(name)
     return names
 
@@ -272,8 +287,12 @@ def read_dataclass_parameters(node: Node, cls: type, *, prefix: str = "") -> Any
     try:
         return cls(**kwargs)
     except ParameterError as err:
-        if prefix and not err.field.startswith(prefix):
-            raise ParameterError(f"{prefix}{err.field}", str(err).removeprefix(f"{err.field}: ")) from err
+        # the core names a field 'RoadRunConfig.speed_kmh'; the user types the parameter 'speed_kmh'
+        name = err.field.removeprefix(f"{cls.__name__}.")
+        if not name.startswith(prefix):
+            name = f"{prefix}{name}"
+        if name != err.field:
+            raise ParameterError(name, str(err).removeprefix(f"{err.field}: ")) from err
         raise
     except ValueError as err:
         raise ParameterError(prefix.rstrip(".") or cls.__name__, str(err)) from err

@@ -40,6 +40,7 @@ container does.
 from __future__ import annotations
 
 import faulthandler
+import itertools
 import json
 import os
 import signal
@@ -63,12 +64,13 @@ from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
 
 from sava_ros.contract import STACK_DUMP_SIGNAL, QosSpec, Topic
-from sava_ros.errors import ParameterError, SavaError
+from sava_ros.errors import ConfigFileError, ParameterError, SavaError
+from sava_ros.files import LINE_LIMIT, read_yaml, shorten
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.bounded_log import BoundedLogger
 from sava_ros.nodes.messages import qos_profile
 from sava_ros.nodes.params import declare_dataclass_parameters, error_line, read_dataclass_parameters
-from sava_ros.paths import LINE_LIMIT, output_file, shorten
+from sava_ros.paths import output_file
 from sava_ros.realtime.clock import Schedule, monotonic_ns, sleep_until_ns
 from sava_ros.realtime.hygiene import HygieneReport, apply_hygiene, collect_garbage
 from sava_ros.runconfig import NodeRunConfig, unknown_parameter
@@ -563,6 +565,14 @@ def enable_stack_dumps() -> None:
 NodeFactory = Callable[[list[str] | None], Node]
 
 
+def check_params_files(argv: Sequence[str]) -> None:
+    """Read every ``--params-file`` of ``argv`` through the project's bounded YAML loader first: rcl
+    parses it with neither a size limit nor an alias limit (``/dev/zero``, an alias bomb)."""
+    for flag, path in itertools.pairwise(argv):
+        if flag == "--params-file":
+            read_yaml(path, what="--params-file", error=ConfigFileError)
+
+
 def run_node(factory: NodeFactory, args: list[str] | None = None, *, name: str | None = None) -> int:
     """Run one node to completion; returns the process exit code (``sys.exit(run_node(PlantNode, args))``)."""
     return run_nodes([factory], args, name=name)
@@ -578,6 +588,11 @@ def run_nodes(factories: Sequence[NodeFactory], args: list[str] | None = None, *
     log_name = name or getattr(factories[0], "__name__", "sava_node")
     enable_stack_dumps()
     watcher = SignalWatcher()
+    try:
+        check_params_files(sys.argv if args is None else args)
+    except ConfigFileError as err:
+        print(f"[ERROR] [{log_name}]: {err}; fix the --ros-args and restart the node", file=sys.stderr)
+        return EXIT_SAVA_ERROR
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except _rclpy.RCLError as err:

@@ -23,17 +23,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from sava_ros.control.base import parse_case
 from sava_ros.control.registry import CONTROLLERS, make_controller
-from sava_ros.errors import SavaError, StudyError
+from sava_ros.errors import ParameterError, SavaError, StudyError
+from sava_ros.files import quote, read_yaml
 from sava_ros.models.layout import ModelKind
-from sava_ros.models.params import PlantParams, SavaParams, from_dict, to_dict
+from sava_ros.models.params import PlantParams, SavaParams, check_range, from_dict, to_dict
 from sava_ros.paths import UnsafePathError, confined
 from sava_ros.road import make_road
+from sava_ros.runconfig import PlantRunConfig
 
 #: Axes that choose the run rather than a plant parameter.
+#: The field whose range a sweep's ``base.duration`` takes (the plant's run duration).
+_DURATION = next(f for f in dataclasses.fields(PlantRunConfig) if f.name == "duration")
+
 RUN_AXES: tuple[str, ...] = ("model", "controller", "case", "road", "speed_kmh", "seed")
 #: Prefix of an axis that sets the same field of both SAVAs (``sava.A_vmin_ratio``).
 BOTH_SAVAS = "sava."
@@ -99,18 +103,18 @@ def _value(name: str, value: Any, where: str) -> Any:
         raise StudyError(f"{where}: {name} is not a sweepable parameter")
     if isinstance(default, Enum | str):
         if not isinstance(value, str | int) or isinstance(value, bool):
-            raise StudyError(f"{where}: {name} must be a name, got {value!r}")
+            raise StudyError(f"{where}: {name} must be a name, got {quote(value)}")
         return str(value)
     if isinstance(value, str):
         try:
             value = float(value)
         except ValueError:
-            raise StudyError(f"{where}: {name} must be a number, got {value!r}") from None
+            raise StudyError(f"{where}: {name} must be a number, got {quote(value)}") from None
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise StudyError(f"{where}: {name} must be a finite number, got {value!r}")
+        raise StudyError(f"{where}: {name} must be a finite number, got {quote(value)}")
     if isinstance(default, int):
         if value != int(value):
-            raise StudyError(f"{where}: {name} must be an integer, got {value!r}")
+            raise StudyError(f"{where}: {name} must be an integer, got {quote(value)}")
         return int(value)
     return float(value)
 
@@ -250,7 +254,7 @@ def _mapping(value: Any, where: str, keys: Sequence[str]) -> Mapping[str, Any]:
 
 def _int(value: Any, where: str, *, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise StudyError(f"{where}: must be an integer >= {low}, got {value!r}")
+        raise StudyError(f"{where}: must be an integer >= {low}, got {quote(value)}")
     return value
 
 
@@ -265,7 +269,7 @@ def _parse_axis(name: Any, spec: Any, design: str) -> Axis:
             raise StudyError(f"{where}: a value appears twice in {list(spec)}")
         return Axis(name, values=values)
     if not isinstance(spec, Mapping):
-        raise StudyError(f"{where}: give a list of values or a range {{min: ..., max: ...}}, got {spec!r}")
+        raise StudyError(f"{where}: give a list of values or a range {{min: ..., max: ...}}, got {quote(spec)}")
     m = _mapping(spec, where, ("min", "max", "num", "log"))
     if "min" not in m or "max" not in m:
         raise StudyError(f"{where}: a range needs both min and max")
@@ -274,11 +278,11 @@ def _parse_axis(name: Any, spec: Any, design: str) -> Axis:
     low, high = _value(name, m["min"], where), _value(name, m["max"], where)
     log = m.get("log", False)
     if not isinstance(log, bool):
-        raise StudyError(f"{where}: log must be true or false, got {log!r}")
+        raise StudyError(f"{where}: log must be true or false, got {quote(log)}")
     if not low < high:
         raise StudyError(f"{where}: min must be < max, got min {low!r}, max {high!r}")
     if log and low <= 0:
-        raise StudyError(f"{where}: a log range needs min > 0, got {low!r}")
+        raise StudyError(f"{where}: a log range needs min > 0, got {quote(low)}")
     if design == "grid":
         if "num" not in m:
             raise StudyError(f"{where}: a grid axis needs a list of values or a range with num (levels)")
@@ -297,8 +301,12 @@ def _parse_base(data: Any) -> Base:
     m = _mapping(data or {}, "base", BASE_KEYS)
     run = {k: _value(k, m[k], f"base.{k}") for k in RUN_AXES if k in m}
     duration = m.get("duration", Base.duration)
-    if isinstance(duration, bool) or not isinstance(duration, int | float) or not 0 < duration < math.inf:
-        raise StudyError(f"base.duration: must be a number of seconds > 0, got {duration!r}")
+    if isinstance(duration, bool) or not isinstance(duration, int | float):
+        raise StudyError(f"base.duration: must be a number of seconds, got {quote(duration)}")
+    try:  # the range of a run's duration, as sava simulate and the plant take it
+        check_range("base.duration", float(duration), _DURATION.metadata)
+    except ParameterError as err:
+        raise StudyError(str(err)) from err
     fixed = m.get("parameters") or {}
     if not isinstance(fixed, Mapping):
         raise StudyError("base.parameters: expected a mapping of dotted parameter names to values")
@@ -315,7 +323,7 @@ def parse_spec(data: Any) -> SweepSpec:
     m = _mapping(data, "spec", TOP_KEYS)
     design = m.get("design", "grid")
     if design not in DESIGNS:
-        raise StudyError(f"design: must be one of {', '.join(DESIGNS)}, got {design!r}")
+        raise StudyError(f"design: must be one of {', '.join(DESIGNS)}, got {quote(design)}")
     axes_data = m.get("axes")
     if not isinstance(axes_data, Mapping) or not axes_data:
         raise StudyError("axes: give at least one axis (a mapping of parameter name to values or range)")
@@ -335,7 +343,7 @@ def parse_spec(data: Any) -> SweepSpec:
     report = _mapping(m.get("report") or {}, "report", ("metric",))
     metric = report.get("metric", "wk_rms")
     if metric not in REPORT_METRICS:
-        raise StudyError(f"report.metric: must be one of {', '.join(REPORT_METRICS)}, got {metric!r}")
+        raise StudyError(f"report.metric: must be one of {', '.join(REPORT_METRICS)}, got {quote(metric)}")
     spec = SweepSpec(
         base=_parse_base(m.get("base")),
         axes=axes,
@@ -355,14 +363,7 @@ def parse_spec(data: Any) -> SweepSpec:
 
 def load_spec(path: str | Path) -> SweepSpec:
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise StudyError(f"cannot read the sweep spec {p}: {err.strerror or err}") from err
-    except UnicodeDecodeError as err:
-        raise StudyError(f"the sweep spec {p} is not UTF-8 text ({err.reason} at byte {err.start})") from err
-    except yaml.YAMLError as err:
-        raise StudyError(f"{p} is not valid YAML: {err}") from err
+    data = read_yaml(p, what="sweep spec", error=StudyError)
     try:
         return parse_spec(_confine_roads(data, p.parent))
     except (StudyError, UnsafePathError) as err:
@@ -398,7 +399,7 @@ def check_points(points: Sequence[RunPoint]) -> None:
             raise StudyError(f"point {pt.index} ({what}): seed must be >= 0")
         try:
             if pt.model not in {m.value for m in ModelKind}:
-                raise StudyError(f"model must be one of {', '.join(m.value for m in ModelKind)}, got {pt.model!r}")
+                raise StudyError(f"model must be one of {', '.join(m.value for m in ModelKind)}, got {quote(pt.model)}")
             if pt.controller not in CONTROLLERS:
                 raise StudyError(f"unknown controller {pt.controller!r}; choose one of {', '.join(CONTROLLERS)}")
             key = (pt.model, pt.parameters)

@@ -35,6 +35,7 @@ from sava_ros.bag import info, open_bag
 from sava_ros.bag._mcap import read_summary
 from sava_ros.contract import VALVE_ENTRIES, JointArrays
 from sava_ros.errors import BagError, ConfigFileError, ParameterError, RoadError
+from sava_ros.files import quote
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams, load_params, save_params, to_dict
 from sava_ros.road.measured import CsvRoad, read_profile_csv
@@ -277,7 +278,7 @@ def csv_property(tmp_path: Path, text: str, raw: bool, junk: bytes) -> None:
             lineno = int(match.group(1))
             assert 1 <= lineno <= len(lines), message
             if " in " in message.split(";")[0]:  # a row quoted in the message is the row at that line
-                assert repr(lines[lineno - 1].strip()) in message, (message, lines[lineno - 1])
+                assert quote(lines[lineno - 1].strip()) in message, (message, lines[lineno - 1])
         return
     assert len(dist) >= 2 and len(dist) == len(height)
     assert np.all(np.isfinite(dist)) and np.all(np.isfinite(height)) and np.all(np.diff(dist) > 0)
@@ -671,7 +672,7 @@ hostile_text = st.one_of(
 @given(text=hostile_text)
 def hostile_text_property(capsys: pytest.CaptureFixture[str], text: str) -> None:
     from sava_ros.cli.main import main
-    from sava_ros.paths import LINE_LIMIT
+    from sava_ros.files import LINE_LIMIT
 
     count("hostile text")
     guard = CommandGuard(PARAMS, command_timeout=0.05)
@@ -691,3 +692,231 @@ def hostile_text_property(capsys: pytest.CaptureFixture[str], text: str) -> None
 
 def test_hostile_names_are_bounded_wherever_they_are_printed(capsys: pytest.CaptureFixture[str]) -> None:
     run("hostile text", hostile_text_property, capsys)
+
+
+# ------------------------------------------- issue 15 classes 1 and 4: partial files, unbounded reads
+
+PARTIAL_EXAMPLES = 300
+HOSTILE_YAML_EXAMPLES = 100
+#: Python memory one hostile file may take [bytes]: a document just under the node limit builds ~18 MiB of
+#: objects; an expanded bomb takes gigabytes.
+HOSTILE_PEAK_BYTES = 64 * 2**20
+#: No loader may take this long on a hostile file [s]: they answer in milliseconds (under 0.5 s with
+#: tracemalloc on), a bomb took minutes; generous for a loaded CI machine.
+HOSTILE_TIMEOUT_S = 20.0
+
+
+def _leaves(d: dict[str, Any], prefix: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], Any]]:
+    out: list[tuple[tuple[str, ...], Any]] = []
+    for k, v in d.items():
+        out += _leaves(v, (*prefix, k)) if isinstance(v, dict) else [((*prefix, k), v)]
+    return out
+
+
+def _nested(items: list[tuple[tuple[str, ...], Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for path, value in items:
+        node = out
+        for k in path[:-1]:
+            node = node.setdefault(k, {})
+        node[path[-1]] = value
+    return out
+
+
+#: Every field of every section of the plant parameters (the model's defaults are the same fields).
+LEAVES = [path for path, _ in _leaves(to_dict(PlantParams())) if path != ("model",)]
+
+
+@settings(max_examples=PARTIAL_EXAMPLES, **SETTINGS)
+@given(
+    model=st.sampled_from([None, "lumped", "iso"]),
+    repeated=st.lists(st.sampled_from(LEAVES), min_size=1, max_size=8, unique=True),
+    changed=st.sampled_from(LEAVES),
+    factor=st.sampled_from([1.25, 0.8]),
+)
+def partial_property(
+    tmp_path: Path, model: str | None, repeated: list[tuple[str, ...]], changed: Any, factor: float
+) -> None:
+    """A file repeating any defaults changes nothing; one changed field changes exactly that field."""
+    count("partial")
+    default = PlantParams.default(model or "lumped")
+    values = dict(_leaves(to_dict(default)))
+    items = [(p, values[p]) for p in repeated] + ([(("model",), model)] if model else [])
+    path = tmp_path / "partial.yaml"
+    path.write_text(yaml.safe_dump(_nested(items)), encoding="utf-8")
+    assert load_params(path) == default
+    new = values[changed] * factor if not isinstance(values[changed], str) else values[changed]
+    if isinstance(values[changed], int):
+        new = values[changed] + 1
+    items = [(p, v) for p, v in items if p != changed] + [(changed, new)]
+    path.write_text(yaml.safe_dump(_nested(items)), encoding="utf-8")
+    try:
+        got = dict(_leaves(to_dict(load_params(path))))
+    except ParameterError:  # the changed value is outside the field's range (e.g. C_d 0.842 * 1.25 > 1)
+        return
+    assert {p for p in got if got[p] != values[p]} <= {changed}
+    assert got[changed] == new
+
+
+def test_a_partial_parameter_file_merges_onto_its_sections_defaults(tmp_path: Path) -> None:
+    run("partial", partial_property, tmp_path)
+
+
+@st.composite
+def hostile_yaml(draw: st.DrawFn) -> str:
+    """Alias bombs of any depth and fan-out, deep nesting, long scalars, many nodes, anchors in odd places."""
+    kind = draw(st.sampled_from(["bomb", "nested", "long", "many", "anchors"]))
+    if kind == "bomb":
+        levels, fan = draw(st.integers(1, 14)), draw(st.integers(2, 16))
+        lines = ["l0: &l0 [" + ", ".join(['"lol"'] * fan) + "]"]
+        lines += [f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * fan) + "]" for i in range(1, levels)]
+        if draw(st.booleans()):  # the bomb inside a real section
+            lines = ["vehicle:", *("  " + line for line in lines)]
+        return "\n".join(lines) + "\n"
+    if kind == "nested":
+        depth = draw(st.integers(10, 50_000))
+        return draw(st.sampled_from(["[", "{a: ", "- "])) * depth
+    if kind == "long":
+        return "vehicle: {m_s: '" + "x" * draw(st.integers(1_000, 3_000_000)) + "'}\n"
+    if kind == "many":
+        return "[" + "0, " * draw(st.integers(40_000, 200_000)) + "0]\n"
+    return draw(st.text(alphabet="&*ab: []{}-\n!", max_size=80))
+
+
+def _loaders() -> list[tuple[Any, tuple[type[Exception], ...]]]:
+    from sava_ros.bag.errors import BagError
+    from sava_ros.bag.metadata import read_metadata_file
+    from sava_ros.control.lyapunov import LyapunovGains
+    from sava_ros.errors import StudyError
+    from sava_ros.studies.spec import load_spec
+
+    return [
+        (load_params, (ConfigFileError, ParameterError)),
+        (load_spec, (StudyError,)),
+        (LyapunovGains.load, (ConfigFileError, ValueError)),
+        (lambda p: read_metadata_file(p.parent), (BagError,)),
+    ]
+
+
+@settings(max_examples=HOSTILE_YAML_EXAMPLES, **SETTINGS)
+@given(text=hostile_yaml())
+def hostile_yaml_property(tmp_path: Path, text: str) -> None:
+    """Every YAML loader answers a hostile file with its own one-line error (or a value), at once, in
+    bounded memory; a message never quotes more than a bounded part of the file."""
+    count("hostile yaml")
+    path = tmp_path / "metadata.yaml"  # the name read_metadata_file reads
+    path.write_text(text, encoding="utf-8")
+    for i, (load, errors) in enumerate(_loaders()):
+        if i == 0:  # memory of one loader (tracemalloc slows parsing several times): they share the reader
+            tracemalloc.start()
+        try:
+            with time_limit(HOSTILE_TIMEOUT_S):
+                load(path)
+        except errors as err:
+            message = str(err)
+            assert "\n" not in message and len(message) < 1000, message[:2000]
+        finally:
+            if i == 0:
+                _, peak = tracemalloc.get_traced_memory()
+                tracemalloc.stop()
+                assert peak < HOSTILE_PEAK_BYTES + 3 * len(text), peak
+
+
+def test_hostile_yaml_is_refused_at_once_by_every_loader(tmp_path: Path) -> None:
+    run("hostile yaml", hostile_yaml_property, tmp_path)
+
+
+# ------------------------------------------------------------- issue 15 class 5: edge values of time
+
+TIME_OPTION_EXAMPLES = 300
+STAMP_EXAMPLES = 300
+
+
+def _time_options() -> list[tuple[list[str], Any]]:
+    """(argv prefix, action) of every ``sava`` option whose value is checked against a field's range."""
+    import argparse
+
+    from sava_ros.cli.main import build_parser
+    from sava_ros.cli.options import FieldType
+
+    out: list[tuple[list[str], Any]] = []
+
+    def walk(parser: argparse.ArgumentParser, path: list[str]) -> None:
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, [*path, name])
+            elif action.option_strings and isinstance(action.type, FieldType):
+                needs_path = any(a.dest == "path" for a in parser._actions)
+                out.append(([*path, *(["bag.mcap"] if needs_path else [])], action))
+
+    walk(build_parser(), [])
+    return out
+
+
+TIME_OPTIONS = _time_options()
+time_text = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(10**30), 10**30).map(str),
+    st.sampled_from(["1e308", "-1e308", "1e-320", "5e-324", "0", "-0", "1e9", "3600", "3600.0001", "nan", "inf"]),
+    st.sampled_from(["0.0001", "0.001", "1e-6", "0.999e-6", "1000", "1000.5", "1e5", "100000.1"]),
+    st.text(max_size=12),
+)
+
+
+@settings(max_examples=TIME_OPTION_EXAMPLES, **SETTINGS)
+@given(option=st.sampled_from(TIME_OPTIONS), text=time_text)
+def time_option_property(option: tuple[list[str], Any], text: str) -> None:
+    """Any value of any time-like option parses to a value inside its field's range, or argparse refuses it
+    (exit 2, one error line) before the command starts."""
+    import contextlib
+    import io
+
+    from sava_ros.cli.main import build_parser
+
+    count("time options")
+    argv, action = option
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            args = build_parser().parse_args([*argv, f"{action.option_strings[0]}={text}"])
+    except SystemExit as exited:
+        assert exited.code == 2
+        last = err.getvalue().strip().splitlines()[-1]
+        assert "error: argument " + action.option_strings[0] in last and len(last) < 300, last
+        return
+    value = getattr(args, action.dest)
+    lo, hi = action.type.bounds
+    assert math.isfinite(value) and (lo is None or lo <= value) and (hi is None or value <= hi), (argv, value)
+
+
+def test_time_like_options_accept_only_their_range() -> None:
+    assert len(TIME_OPTIONS) >= 10
+    run("time options", time_option_property)
+
+
+@settings(max_examples=STAMP_EXAMPLES, **SETTINGS)
+@given(
+    now=st.floats(0.0, 4e9),
+    ahead=st.one_of(st.floats(-10.0, 10.0), st.floats(allow_nan=True, allow_infinity=False), st.just(0.05)),
+)
+def stamp_property(now: float, ahead: float) -> None:
+    """A command stamped ``ahead`` seconds after the receiver's clock is accepted iff ahead <= tolerance;
+    no latency below -tolerance ever reaches the statistics."""
+    from sava_ros.sim.loops import PlantLoop
+    from sava_ros.timebase import FUTURE_STAMP_TOLERANCE_S, ns_from_s
+
+    count("stamps")
+    loop = PlantLoop(PARAMS, mode="realtime", duration=1.0, command_timeout=0.05)
+    stamp = now + ahead
+    if not math.isfinite(stamp) or abs(stamp) > 9e9:  # beyond an int64 ns stamp: cannot be on the wire
+        return
+    stamp_ns = ns_from_s(stamp)
+    accepted = loop.offer_areas(np.array(hyd.passive_areas(PARAMS)), stamp_ns, now)
+    assert accepted == (stamp_ns / 1e9 - now <= FUTURE_STAMP_TOLERANCE_S)
+    lat = loop.latency.percentiles()
+    assert loop.latency.count == 0 or lat["max"] >= -FUTURE_STAMP_TOLERANCE_S - 1e-6
+
+
+def test_future_stamped_commands_are_refused_and_kept_out_of_the_latency() -> None:
+    run("stamps", stamp_property)

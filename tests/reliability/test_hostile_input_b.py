@@ -32,8 +32,8 @@ from sava_ros.bag.metadata import METADATA_FILE, ROOT_KEY
 from sava_ros.cli.main import main
 from sava_ros.contract import RUN_INFO_KEY, JointArrays
 from sava_ros.errors import StudyError
+from sava_ros.files import LINE_LIMIT
 from sava_ros.models.params import PlantParams
-from sava_ros.paths import LINE_LIMIT
 from sava_ros.safety import CommandGuard
 from sava_ros.studies.spec import load_spec
 from tests.bag.bagdata import samples, write_samples

@@ -57,7 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--baudrate",
-        type=int,
+        type=field_type("sava_ros.hardware.options:SerialOptions", "baudrate"),
         default=None,
         help="--rig serial: UART speed (default: the valve driver's serial.baudrate parameter)",
     )

@@ -8,6 +8,11 @@ from __future__ import annotations
 import argparse
 import os
 
+from sava_ros.cli.options import field_type
+
+#: The range of a wait the tools take: a time span like the player's subscriber wait (> 0, <= 1 h).
+WAIT = field_type("sava_ros.runconfig:PlayOptions", "wait_timeout")
+
 #: FastDDS derives UDP ports from the domain id (7400 + 250 * id + offsets < 65536): ids 0-232.
 MAX_DOMAIN_ID = 232
 
@@ -50,7 +55,7 @@ def domain_of(args: argparse.Namespace) -> int:
 def add_timeout_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--timeout",
-        type=float,
+        type=WAIT,
         default=5.0,
         metavar="S",
         help="how long to look for the topic before giving up [s] (default %(default)s)",
@@ -60,7 +65,7 @@ def add_timeout_argument(p: argparse.ArgumentParser) -> None:
 def add_spin_time_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--spin-time",
-        type=float,
+        type=WAIT,
         default=3.0,
         metavar="S",
         help="look at the graph at least this long (then until the list stops changing) [s]: a busy "

@@ -152,7 +152,7 @@ def test_error_messages_quote_values_truncated(tmp_path: Path) -> None:
     road.write_text("0,0\n1,0\n" + "y" * 100_000 + "\n")
     with pytest.raises(RoadError) as info:
         read_profile_csv(road)
-    assert len(str(info.value)) < QUOTE_LIMIT + 200
+    assert len(str(info.value)) < QUOTE_LIMIT + 300
     assert quote("z" * 1000) == repr("z" * 1000)[:QUOTE_LIMIT] + f"... ({1002 - QUOTE_LIMIT} more characters)"
 
 

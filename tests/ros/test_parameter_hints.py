@@ -13,6 +13,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from sava_ros.errors import ParameterError
+from sava_ros.files import QUOTE_LIMIT
 from sava_ros.models.params import PlantParams
 from sava_ros.nodes.params import declare_dataclass_parameters, error_line, read_dataclass_parameters
 from sava_ros.runconfig import RoadRunConfig
@@ -35,7 +36,7 @@ def test_a_string_for_a_number_says_a_number_is_expected(rclpy_context: object) 
         declared(rclpy_context, PlantParams, **{"vehicle.m_s": "abc" + "x" * 500})
     message = str(info.value)
     assert message.startswith("vehicle.m_s: expects a number") and "write 5.0" not in message  # was the hint
-    assert "'abcxxx" in message and len(message) < 150
+    assert "'abcxxx" in message and len(message) < QUOTE_LIMIT + 100
 
 
 def test_an_integer_for_a_double_says_how_to_write_it(rclpy_context: object) -> None:

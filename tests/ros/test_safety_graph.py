@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from sava_ros.bag import open_bag
-from sava_ros.contract import VALVE_CMD, pack_command
+from sava_ros.contract import PLANT_STATUS, VALVE_CMD, pack_command
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
@@ -188,7 +188,8 @@ def test_bad_commands_never_reach_the_valves(
     assert np.any(np.all(areas == [lim[0, 0], lim[1, 1]], axis=1))  # the clamped command was applied
     b = open_bag(bag)
     diag = [b.decode(m) for m in b.messages(["/diagnostics"])]
-    values = {kv.key: kv.value for kv in diag[-1].status[0].values}
+    plant = [s for d in diag for s in d.status if s.name == PLANT_STATUS][-1]  # the plant's last status
+    values = {kv.key: kv.value for kv in plant.values}
     assert int(values["rejected_non-finite"]) > 0 and int(values["rejected_wrong length"]) > 0
     assert int(values["rejected_missing entry"]) > 0
     assert int(values["commands_clamped"]) > 0

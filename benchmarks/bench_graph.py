@@ -45,6 +45,7 @@ from sava_ros.runconfig import (
     RecorderRunConfig,
     RoadRunConfig,
 )
+from sava_ros.timebase import MAX_TIME_S
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' Foxglove protocol client
 from tests.foxglove_client import FoxgloveClient, free_port
@@ -154,7 +155,7 @@ def stage_costs(n: int = 20000) -> dict[str, float]:
     from sava_ros.sim.loops import PlantLoop
 
     p = PlantParams()
-    loop = PlantLoop(p, mode="lockstep", duration=1e6, command_timeout=0.005)
+    loop = PlantLoop(p, mode="lockstep", duration=MAX_TIME_S, command_timeout=0.005)
     names = state_names(layout_for(p.model))
     state = JointStateCodec(names, len(names), len(names), len(names))
     writer = StateWriter(p, state.position, state.velocity, state.effort)

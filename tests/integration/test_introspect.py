@@ -97,7 +97,17 @@ def watched(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Watched]:
         procs: dict[str, subprocess.Popen[bytes]] = {}
         files = {name: open(tmp / f"{name}.out", "wb") for name in streams}  # noqa: SIM115
 
+        lists: dict[str, subprocess.Popen[bytes]] = {}
+
         def start_tools() -> None:  # once the graph's nodes are up, as `sava graph --monitor` does
+            # the lists first: with localhost-only discovery a participant that joins after many others may
+            # not see the graph's nodes for seconds (docs/observability.md), and the lists look only a while
+            lists["topic_list"] = subprocess.Popen(
+                _sava("topic", "list", "-t", "--domain", d, "--spin-time", LIST_SPIN_S), stdout=subprocess.PIPE
+            )
+            lists["node_list"] = subprocess.Popen(
+                _sava("node", "list", "--domain", d, "--spin-time", LIST_SPIN_S), stdout=subprocess.PIPE
+            )
             for name, args in streams.items():
                 timeout = () if name == "monitor" else ("--timeout", str(START_S))
                 procs[name] = subprocess.Popen(_sava(*args, "--domain", d, *timeout), stdout=files[name])
@@ -110,14 +120,6 @@ def watched(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Watched]:
             )
             graph.start()
             _wait_for_monitor(tmp / "monitor.out", "/sava_plant", "OK", START_S)  # the graph runs
-            lists = {
-                "topic_list": subprocess.Popen(
-                    _sava("topic", "list", "-t", "--domain", d, "--spin-time", LIST_SPIN_S), stdout=subprocess.PIPE
-                ),
-                "node_list": subprocess.Popen(
-                    _sava("node", "list", "--domain", d, "--spin-time", LIST_SPIN_S), stdout=subprocess.PIPE
-                ),
-            }
             listed = {name: proc.communicate(timeout=START_S) for name, proc in lists.items()}
             graph.join(timeout=START_S + 3 * DURATION_S)
             assert "run" in result, "the graph run did not finish"

@@ -847,8 +847,13 @@ def _time_options() -> list[tuple[list[str], Any]]:
                 for name, sub in action.choices.items():
                     walk(sub, [*path, name])
             elif action.option_strings and isinstance(action.type, FieldType):
-                needs_path = any(a.dest == "path" for a in parser._actions)
-                out.append(([*path, *(["bag.mcap"] if needs_path else [])], action))
+                # a placeholder for each required positional (a bag path, a topic name)
+                positionals = [
+                    "bag.mcap" if a.dest == "path" else "x"
+                    for a in parser._actions
+                    if not a.option_strings and not isinstance(a, argparse._SubParsersAction) and a.nargs != "?"
+                ]
+                out.append(([*path, *positionals], action))
 
     walk(build_parser(), [])
     return out

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from sava_ros.bag import open_bag
-from sava_ros.contract import PLANT_STATUS, VALVE_CMD, pack_command
+from sava_ros.contract import PLANT_STATUS, STATE, VALVE_CMD, pack_command
 from sava_ros.graph.launcher import Launcher, NodeSpec, node_argv
 from sava_ros.models import sava as hyd
 from sava_ros.models.params import PlantParams
@@ -85,7 +85,6 @@ def wait_for_states(context: object, n: int, timeout: float = 60.0) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
-    from sava_ros.contract import STATE
     from sava_ros.nodes.messages import qos_profile
 
     node = rclpy.create_node("state_watch", context=context)
@@ -154,9 +153,12 @@ def test_bad_commands_never_reach_the_valves(
     from sava_ros.nodes.messages import joint_state, qos_profile
 
     bag = tmp_path / "bag"
-    graph = launch(plant_specs(bag, 2.0, 1))
     node = rclpy.create_node("bad_commands", context=rclpy_context)
     pub = node.create_publisher(JointState, VALVE_CMD.name, qos_profile(VALVE_CMD.qos))
+    # the plant starts once this node listens too, so it has discovered this node's publisher (under load a
+    # 2 s run could end before it had)
+    node.create_subscription(JointState, STATE.name, lambda _m: None, qos_profile(STATE.qos))
+    graph = launch(plant_specs(bag, 2.0, 2))
     lim = hyd.area_limits(PlantParams())
     bad = [
         joint_state(("valve_seat", "valve_suspension"), [np.nan, 1e-6]),

@@ -11,6 +11,7 @@ Run: ``.venv/bin/python -m sava_ros.analysis.estimation`` (120 s white-noise rec
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from dataclasses import dataclass
@@ -72,7 +73,7 @@ def estimator_rows(
         sensors = SensorModel(params)
         tuning = EstimatorParams(sensors=sensors.sensors)
         if road_leak_time is not None:
-            tuning = EstimatorParams(sensors=sensors.sensors, road_leak_time=road_leak_time)
+            tuning = dataclasses.replace(tuning, road_leak_time=road_leak_time)
         est = simulate_estimated(
             params, road, law, duration=duration, sensors=sensors, estimator=KalmanEstimator(params, tuning)
         )
